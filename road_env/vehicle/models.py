@@ -85,10 +85,21 @@ class SecondOrderModel:
         """Same model with other suspension damping rates [N s/m] (one per corner)."""
         c = np.broadcast_to(np.asarray(c_susp, float), (self.n_corners,))
         return _assemble(
-            self.name, self.M.diagonal()[: self.n_corners], self.M.diagonal()[self.n_corners :], self.T,
-            self.k_susp, c, self.k_tire, self.c_tire, self.static_load, self.dof_names, self.corner_names,
-            self.body_names, self.wheelbase, self.track,
-        )  # fmt: skip
+            self.name,
+            self.M.diagonal()[: self.n_corners],
+            self.M.diagonal()[self.n_corners :],
+            self.T,
+            self.k_susp,
+            c,
+            self.k_tire,
+            self.c_tire,
+            self.static_load,
+            self.dof_names,
+            self.corner_names,
+            self.body_names,
+            self.wheelbase,
+            self.track,
+        )
 
 
 def _assemble(
@@ -151,11 +162,21 @@ def full_car(p: FullCarParams | None = None) -> SecondOrderModel:
     share = np.array([p.b, p.b, p.a, p.a]) / (2 * p.wheelbase)
     load = (p.m * share + np.asarray(p.m_unsprung)) * G
     return _assemble(
-        "full", np.asarray(p.m_unsprung), np.array([p.m, p.Ix, p.Iy]), T, np.asarray(p.k_susp),
-        np.asarray(p.c_susp), np.asarray(p.k_tire), np.asarray(p.c_tire), load,
-        ("z_LF", "z_RF", "z_LR", "z_RR", "heave", "roll", "pitch"), FULL_CORNERS,
-        ("heave", "roll", "pitch"), p.wheelbase, p.track,
-    )  # fmt: skip
+        "full",
+        np.asarray(p.m_unsprung),
+        np.array([p.m, p.Ix, p.Iy]),
+        T,
+        np.asarray(p.k_susp),
+        np.asarray(p.c_susp),
+        np.asarray(p.k_tire),
+        np.asarray(p.c_tire),
+        load,
+        ("z_LF", "z_RF", "z_LR", "z_RR", "heave", "roll", "pitch"),
+        FULL_CORNERS,
+        ("heave", "roll", "pitch"),
+        p.wheelbase,
+        p.track,
+    )
 
 
 def half_car(p: HalfCarParams | None = None) -> SecondOrderModel:
@@ -164,10 +185,21 @@ def half_car(p: HalfCarParams | None = None) -> SecondOrderModel:
     T = np.array([[1.0, -p.a], [1.0, p.b]])
     load = (p.m * np.array([p.b, p.a]) / p.wheelbase + np.asarray(p.m_unsprung)) * G
     return _assemble(
-        "half", np.asarray(p.m_unsprung), np.array([p.m, p.Iy]), T, np.asarray(p.k_susp), np.asarray(p.c_susp),
-        np.asarray(p.k_tire), np.asarray(p.c_tire), load, ("z_F", "z_R", "heave", "pitch"), HALF_CORNERS,
-        ("heave", "pitch"), p.wheelbase, 0.0,
-    )  # fmt: skip
+        "half",
+        np.asarray(p.m_unsprung),
+        np.array([p.m, p.Iy]),
+        T,
+        np.asarray(p.k_susp),
+        np.asarray(p.c_susp),
+        np.asarray(p.k_tire),
+        np.asarray(p.c_tire),
+        load,
+        ("z_F", "z_R", "heave", "pitch"),
+        HALF_CORNERS,
+        ("heave", "pitch"),
+        p.wheelbase,
+        0.0,
+    )
 
 
 def quarter_car(p: QuarterCarParams | None = None) -> SecondOrderModel:
@@ -175,9 +207,21 @@ def quarter_car(p: QuarterCarParams | None = None) -> SecondOrderModel:
     p = p or QuarterCarParams()
     load = np.array([(p.m_s + p.m_u) * G])
     return _assemble(
-        "quarter", np.array([p.m_u]), np.array([p.m_s]), np.ones((1, 1)), np.array([p.k_s]), np.array([p.c_s]),
-        np.array([p.k_t]), np.array([p.c_t]), load, ("z_u", "heave"), ("",), ("heave",), 0.0, 0.0,
-    )  # fmt: skip
+        "quarter",
+        np.array([p.m_u]),
+        np.array([p.m_s]),
+        np.ones((1, 1)),
+        np.array([p.k_s]),
+        np.array([p.c_s]),
+        np.array([p.k_t]),
+        np.array([p.c_t]),
+        load,
+        ("z_u", "heave"),
+        ("",),
+        ("heave",),
+        0.0,
+        0.0,
+    )
 
 
 def build_model(
@@ -198,5 +242,7 @@ def build_model(
             raise TypeError(f"model 'half' needs HalfCarParams or FullCarParams, got {type(params).__name__}")
         return half_car(params)
     if params is not None and not isinstance(params, QuarterCarParams):
-        raise TypeError(f"model 'quarter' needs QuarterCarParams or FullCarParams, got {type(params).__name__}")
+        raise TypeError(
+            f"model 'quarter' needs QuarterCarParams or FullCarParams, got {type(params).__name__}"
+        )
     return quarter_car(params)

@@ -49,7 +49,8 @@ class _Params:
                         f"{cls_name}.{f.name} needs 1 or {self.n_corners} values [{unit}], got {len(vals)}"
                     )
                 checked: Any = tuple(
-                    _check(cls_name, f"{f.name}[{i}]", v, unit, allow_zero=zero_ok) for i, v in enumerate(vals)
+                    _check(cls_name, f"{f.name}[{i}]", v, unit, allow_zero=zero_ok)
+                    for i, v in enumerate(vals)
                 )
             else:
                 checked = _check(cls_name, f.name, value, unit, allow_zero=zero_ok)
@@ -129,9 +130,7 @@ class FullCarParams(_Params):
     m_unsprung: tuple[float, float, float, float] = _f((25.0,) * 4, "kg", per_corner=True)
     k_tire: tuple[float, float, float, float] = _f((147e3,) * 4, "N/m", per_corner=True)
     c_tire: tuple[float, float, float, float] = _f((40.0,) * 4, "N*s/m", zero_ok=True, per_corner=True)
-    k_susp: tuple[float, float, float, float] = _f(
-        (16.7e3, 16.7e3, 21.1e3, 21.1e3), "N/m", per_corner=True
-    )
+    k_susp: tuple[float, float, float, float] = _f((16.7e3, 16.7e3, 21.1e3, 21.1e3), "N/m", per_corner=True)
     c_susp: tuple[float, float, float, float] = _f(
         (2845.0, 2845.0, 3340.0, 3340.0), "N*s/m", zero_ok=True, per_corner=True
     )

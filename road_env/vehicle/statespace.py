@@ -19,7 +19,16 @@ import scipy.linalg
 from road_env.vehicle.models import MODEL_NAMES, SecondOrderModel
 
 _BODY_ACC = {"heave": "heave_acc", "roll": "roll_acc", "pitch": "pitch_acc"}
-_PER_CORNER = ("body_acc", "body_vel", "wheel_acc", "wheel_vel", "susp_defl", "susp_vel", "tire_defl", "tire_force")
+_PER_CORNER = (
+    "body_acc",
+    "body_vel",
+    "wheel_acc",
+    "wheel_vel",
+    "susp_defl",
+    "susp_vel",
+    "tire_defl",
+    "tire_force",
+)
 _UNITS = {
     "heave_acc": "m/s^2",
     "roll_acc": "rad/s^2",
@@ -77,7 +86,9 @@ class StateSpace:
     def n_states(self) -> int:
         return self.A.shape[0]
 
-    def derivative(self, x: np.ndarray, q: np.ndarray, qd: np.ndarray, f: np.ndarray | None = None) -> np.ndarray:
+    def derivative(
+        self, x: np.ndarray, q: np.ndarray, qd: np.ndarray, f: np.ndarray | None = None
+    ) -> np.ndarray:
         """x' for one state (used by reference integrators such as ``scipy.integrate.solve_ivp``)."""
         dx = self.A @ x + self.Bq @ q + self.Bqd @ qd
         return dx if f is None else dx + self.Bf @ f
@@ -176,9 +187,7 @@ class DiscreteStateSpace:
         x1 = x @ self.Ad.T + q0 @ self.B0.T + q1 @ self.B1.T
         return x1 if f is None else x1 + f @ self.Bfd.T
 
-    def output(
-        self, x: np.ndarray, q: np.ndarray, qd: np.ndarray, f: np.ndarray | None = None
-    ) -> np.ndarray:
+    def output(self, x: np.ndarray, q: np.ndarray, qd: np.ndarray, f: np.ndarray | None = None) -> np.ndarray:
         """Channels (..., n_y) for states ``x`` with road ``q``, road velocity ``qd`` and forces ``f``."""
         ss = self.continuous
         y = x @ ss.C.T + q @ ss.Dq.T + qd @ ss.Dqd.T

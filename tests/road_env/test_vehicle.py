@@ -34,13 +34,35 @@ def paper_matrix(k: dict[int, float], a: float, b: float, L: float) -> np.ndarra
             [0, k3 + k4, 0, 0, -k4, h * k4, a * k4],
             [0, 0, k5 + k6, 0, -k6, -h * k6, -b * k6],
             [0, 0, 0, k7 + k8, -k8, h * k8, -b * k8],
-            [-k2, -k4, -k6, -k8, k2 + k4 + k6 + k8, h * (k2 - k4 + k6 - k8), -a * k2 - a * k4 + b * k6 + b * k8],
-            [-h * k2, h * k4, -h * k6, h * k8, h * (k2 - k4 + k6 - k8), L**2 / 4 * (k2 + k4 + k6 + k8),
-             h * (-a * k2 + a * k4 + b * k6 - b * k8)],
-            [a * k2, a * k4, -b * k6, -b * k8, -a * k2 - a * k4 + b * k6 + b * k8,
-             h * (-a * k2 + a * k4 + b * k6 - b * k8), a**2 * (k2 + k4) + b**2 * (k6 + k8)],
+            [
+                -k2,
+                -k4,
+                -k6,
+                -k8,
+                k2 + k4 + k6 + k8,
+                h * (k2 - k4 + k6 - k8),
+                -a * k2 - a * k4 + b * k6 + b * k8,
+            ],
+            [
+                -h * k2,
+                h * k4,
+                -h * k6,
+                h * k8,
+                h * (k2 - k4 + k6 - k8),
+                L**2 / 4 * (k2 + k4 + k6 + k8),
+                h * (-a * k2 + a * k4 + b * k6 - b * k8),
+            ],
+            [
+                a * k2,
+                a * k4,
+                -b * k6,
+                -b * k8,
+                -a * k2 - a * k4 + b * k6 + b * k8,
+                h * (-a * k2 + a * k4 + b * k6 - b * k8),
+                a**2 * (k2 + k4) + b**2 * (k6 + k8),
+            ],
         ]
-    )  # fmt: skip
+    )
 
 
 def test_full_car_matches_paper_matrices():
@@ -117,8 +139,14 @@ def test_discretisation_is_exact_for_piecewise_linear_road():
     x_ref = x = np.zeros(ss.n_states)
     for k in range(50):
         slope = (q[k + 1] - q[k]) / dt
-        sol = solve_ivp(lambda tt, xx, k=k, slope=slope: ss.derivative(xx, q[k] + slope * tt, slope, f[k]),
-                        (0, dt), x_ref, rtol=1e-11, atol=1e-14, method="DOP853")  # fmt: skip
+        sol = solve_ivp(
+            lambda tt, xx, k=k, slope=slope: ss.derivative(xx, q[k] + slope * tt, slope, f[k]),
+            (0, dt),
+            x_ref,
+            rtol=1e-11,
+            atol=1e-14,
+            method="DOP853",
+        )
         x_ref = sol.y[:, -1]
         x = dss.step(x, q[k], q[k + 1], f[k])
     np.testing.assert_allclose(x, x_ref, rtol=1e-7, atol=1e-10)
@@ -196,7 +224,9 @@ def test_quarter_car_frequency_response_equals_analytic_formula():
 
 def test_channels_are_consistent_views_of_the_state():
     model = full_car()
-    ss = state_space(model, ("heave_acc", "roll_acc", "pitch_acc", "body_acc_RR", "susp_defl_LF", "tire_force_LR"))
+    ss = state_space(
+        model, ("heave_acc", "roll_acc", "pitch_acc", "body_acc_RR", "susp_defl_LF", "tire_force_LR")
+    )
     rng = np.random.default_rng(4)
     x, q, qd = rng.normal(size=14), rng.normal(size=4) * 0.01, rng.normal(size=4) * 0.1
     y = ss.C @ x + ss.Dq @ q + ss.Dqd @ qd
@@ -238,7 +268,9 @@ def test_bad_parameters_raise_clear_errors(cls, kwargs, match):
 
 
 def test_unknown_keys_and_models_are_rejected():
-    with pytest.raises(ValueError, match=r"unknown FullCarParams key\(s\) \['mass'\]; valid keys: \['m', 'Ix'"):
+    with pytest.raises(
+        ValueError, match=r"unknown FullCarParams key\(s\) \['mass'\]; valid keys: \['m', 'Ix'"
+    ):
         FullCarParams.from_dict({"mass": 900})
     with pytest.raises(ValueError, match=r"unknown model 'bus'; valid models: \('full', 'half', 'quarter'\)"):
         build_model("bus")

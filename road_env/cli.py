@@ -1,0 +1,229 @@
+"""The ``road-env`` command line.
+
+Core subcommands live here; the ``estimators`` and ``agents`` packages add theirs through the
+``road_env.commands`` entry-point group (so ``road_env`` never imports them). Each subcommand is a
+:class:`Command`. Errors in user input end the program with exit code 2 and a one-line reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: ``configure`` adds its options to a parser, ``run`` does the work and returns an exit code."""
+
+    name: str
+    help: str
+    configure: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, default=float)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def format_table(rows: Iterable[dict[str, Any]], columns: list[str] | None = None) -> str:
+    """Plain-text table of dict rows (floats to 4 significant digits)."""
+    rows = list(rows)
+    if not rows:
+        return "(no rows)"
+    columns = columns or list(rows[0])
+
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    body = [[cell(r.get(c, "")) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(b[i]) for b in body)) for i, c in enumerate(columns)]
+    line = "  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True))
+    sep = "  ".join("-" * w for w in widths)
+    out = [line, sep] + ["  ".join(v.ljust(w) for v, w in zip(b, widths, strict=True)) for b in body]
+    return "\n".join(out)
+
+
+# ----------------------------------------------------------------------------------------------- simulate
+def _configure_simulate(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", default="full", help="full | half | quarter (default: full)")
+    p.add_argument("--road-class", default="B", help="ISO 8608 class A-H (default: B)")
+    p.add_argument("--speed-kmh", type=float, default=60.0, help="speed [km/h] (default: 60)")
+    p.add_argument("--duration-s", type=float, default=12.5, help="record length [s] (default: 12.5)")
+    p.add_argument("--dt", type=float, default=0.01, help="sample interval [s] (default: 0.01)")
+    p.add_argument("--channels", default=None, help="comma-separated channels (default: heave_acc,pitch_acc)")
+    p.add_argument("--sensor-noise", type=float, default=0.0, help="noise std / channel RMS (default: 0)")
+    p.add_argument("--n-records", type=int, default=16, help="records simulated at once (default: 16)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument("--json", metavar="PATH", help="also write the summary as JSON")
+
+
+def _run_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from road_env.simulate import simulate
+
+    channels = tuple(c.strip() for c in args.channels.split(",")) if args.channels else None
+    res = simulate(
+        args.model,
+        road_class=args.road_class,
+        speed_kmh=args.speed_kmh,
+        duration_s=args.duration_s,
+        dt=args.dt,
+        channels=channels,
+        sensor_noise=args.sensor_noise,
+        n_records=args.n_records,
+        seed=args.seed,
+    )
+    rows = [
+        {
+            "signal": name,
+            "unit": _unit(name),
+            "rms": float(np.sqrt(np.mean(res.channels[..., i] ** 2))),
+            "peak": float(np.abs(res.channels[..., i]).max()),
+        }
+        for i, name in enumerate(res.channel_names)
+    ] + [
+        {
+            "signal": f"road_{c or 'wheel'}",
+            "unit": "m",
+            "rms": float(res.road[..., j].std()),
+            "peak": float(np.abs(res.road[..., j]).max()),
+        }
+        for j, c in enumerate(res.corner_names)
+    ]
+    print(
+        f"{args.model} car, class {args.road_class}, {args.speed_kmh:g} km/h, {res.time.size} samples x "
+        f"{args.n_records} records (dt {args.dt:g} s), sensor noise {args.sensor_noise:g}"
+    )
+    print(format_table(rows, ["signal", "unit", "rms", "peak"]))
+    if args.json:
+        write_json_atomic(args.json, rows)
+    return 0
+
+
+def _unit(name: str) -> str:
+    from road_env.vehicle import channel_unit
+
+    return channel_unit(name)
+
+
+# -------------------------------------------------------------------------------------------------- bench
+def _benchmarks_dir() -> Path:
+    d = Path(__file__).resolve().parents[1] / "benchmarks"
+    if not d.is_dir():
+        raise ValueError("benchmarks/ not found: `road-env bench` runs from a source checkout of road_env")
+    return d
+
+
+def _load_bench_module(name: str):
+    path = _benchmarks_dir() / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"road_env_bench_{name}", path)
+    if spec is None or spec.loader is None:
+        raise ValueError(f"cannot load benchmark {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _configure_bench(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="PATH", help="write the figures as JSON")
+    p.add_argument("--quick", action="store_true", help="smaller sizes (seconds, noisier ratios)")
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    results: dict[str, Any] = {}
+    for name in sorted(p.stem for p in _benchmarks_dir().glob("bench_*.py")):
+        module = _load_bench_module(name)
+        run = getattr(module, "run", None)
+        if run is None:
+            continue
+        print(f"running {name} ...", file=sys.stderr)
+        results.update(run(quick=args.quick))
+    width = max(map(len, results), default=0)
+    for key, value in results.items():
+        print(
+            f"{key.ljust(width)}  {value:.4g}" if isinstance(value, float) else f"{key.ljust(width)}  {value}"
+        )
+    if args.json:
+        write_json_atomic(args.json, results)
+    return 0
+
+
+CORE_COMMANDS = (
+    Command(
+        "simulate",
+        "simulate cars over ISO 8608 roads and print a signal summary",
+        _configure_simulate,
+        _run_simulate,
+    ),
+    Command(
+        "bench", "run the peer benchmarks (ratios measured in one process)", _configure_bench, _run_bench
+    ),
+)
+
+
+def _plugin_commands() -> list[Command]:
+    found = []
+    for ep in sorted(entry_points(group="road_env.commands"), key=lambda e: e.name):
+        try:
+            obj = ep.load()
+        except ImportError as exc:  # an optional part (extra) not installed: say so, keep the other commands
+            print(f"road-env: commands of {ep.value!r} unavailable: {exc}", file=sys.stderr)
+            continue
+        found.extend(obj if isinstance(obj, (list, tuple)) else [obj])
+    return found
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="road-env",
+        description="Cars over ISO 8608 roads: simulation, road-profile estimation and suspension agents.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for cmd in (*CORE_COMMANDS, *_plugin_commands()):
+        p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.help)
+        cmd.configure(p)
+        p.set_defaults(_run=cmd.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``road-env`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except (ValueError, TypeError, FileNotFoundError, FileExistsError, PermissionError) as exc:
+        print(f"road-env {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"road-env {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

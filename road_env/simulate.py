@@ -1,0 +1,285 @@
+"""Batch simulation: many records of a car over ISO 8608 roads at once (vectorised over records).
+
+One time loop over samples, each a single matrix product over all records, on the exact discretisation of
+:mod:`road_env.vehicle`. The environments step the same :class:`~road_env.vehicle.DiscreteStateSpace` with the
+same road (:func:`sample_wheel_roads`) and initial state (:func:`initial_state`), so both front doors give the
+same physics.
+
+Roads for a constant-speed record are synthesised directly at the wheels' sample positions (spacing ``v·dt``):
+the same Gaussian FFT synthesis as :func:`road_env.road.synthesize_elevations` (each bin gets the ISO power of its
+cell, right track = γ·left + √(1−γ²)·independent), with the rear wheels' wheelbase offset applied as an exact
+fractional delay ``exp(−2πi k D/N)`` in the frequency domain. This avoids a fine distance grid and interpolation
+(10× faster, and no interpolation loss at short wavelengths). The synthesised road is periodic with a period of at
+least the record plus the wheelbase and two of the band's longest wavelengths. Road content above the sampling
+Nyquist frequency ``1/(2 dt)`` (above ``1/(2 v dt)`` cycles/m) cannot be represented at that ``dt`` and is left out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+
+from road_env.road import DEFAULT_BAND, ISO_CLASSES, coherence, gd_n0, interp_uniform, validate_band
+from road_env.road.iso8608 import W, psd_integral
+from road_env.spectral import channel_rms
+from road_env.vehicle import (
+    FullCarParams,
+    HalfCarParams,
+    QuarterCarParams,
+    SecondOrderModel,
+    available_channels,
+    build_model,
+    discretize,
+    state_space,
+)
+
+DEFAULT_CHANNELS = {
+    "full": ("heave_acc", "pitch_acc"),
+    "half": ("heave_acc", "pitch_acc"),
+    "quarter": ("heave_acc",),
+}
+
+
+def n_tracks_of(model: SecondOrderModel) -> int:
+    """Number of road tracks a model drives on (2 for the full car, else 1)."""
+    return 2 if model.name == "full" else 1
+
+
+def road_inputs(
+    model: SecondOrderModel, elev: np.ndarray, start: float, dx: float, s_front: np.ndarray
+) -> np.ndarray:
+    """Road elevation under each corner [m] from a road on a distance grid, shape ``s_front.shape + (n_c,)``.
+
+    ``elev`` (..., n_tracks, N) is the road on a uniform grid starting at ``start`` [m] with spacing ``dx`` [m];
+    its leading dims broadcast with those of ``s_front`` (front-axle distances [m], e.g. (n_records, T)). Left
+    corners read track 0, right corners track 1; rear corners sit ``wheelbase`` behind the front axle.
+    """
+    s = np.asarray(s_front, float)[..., None] - model.wheelbase * model.is_rear  # (..., n_c)
+    track = model.is_right.astype(int)
+    e = np.take(elev, track, axis=-2)  # (..., n_c, N)
+    return interp_uniform(e[..., None, :, :], start, dx, s)
+
+
+def sample_wheel_roads(
+    model: SecondOrderModel,
+    gd: np.ndarray,
+    speed: np.ndarray,
+    n_samples: int,
+    dt: float,
+    rng: np.random.Generator,
+    band: Sequence[float] = DEFAULT_BAND,
+) -> np.ndarray:
+    """Random ISO 8608 road under each corner at ``t_k = k·dt``, time-major: (n_samples, n_records, n_c) [m].
+
+    ``gd`` (n_records,) Gd(n0) [m³] and ``speed`` (n_records,) [m/s] per record; the front axle is at distance
+    ``v·t``. See the module docstring for the method. All records are synthesised in one ``irfft``.
+    """
+    lo, hi = validate_band(band)
+    gd, speed = np.asarray(gd, float), np.asarray(speed, float)
+    dxs = speed * dt  # (n_rec,) sample spacing along the road [m]
+    delay = model.wheelbase / dxs  # rear delay [samples]
+    need = max(n_samples + int(np.ceil(delay.max())) + 2, int(np.ceil(2.0 / (lo * dxs.min()))))
+    n_fft = scipy.fft.next_fast_len(need, real=True)
+    k = np.arange(n_fft // 2 + 1)
+    dn = 1.0 / (n_fft * dxs)[:, None]  # (n_rec, 1) bin spacing [cycles/m]
+    n = k[None, :] * dn
+    power = psd_integral(np.maximum((k - 0.5) * dn, lo), np.minimum((k + 0.5) * dn, hi), 1.0, W) * gd[:, None]
+    power[:, -1] = 0.0  # no power in the (real-only) Nyquist bin, so fractional delays stay exact
+    n_tracks = n_tracks_of(model)
+    z = rng.standard_normal((2, n_tracks, gd.size, k.size))
+    coef = (z[0] + 1j * z[1]) * (0.5 * n_fft * np.sqrt(power))  # (n_tracks, n_rec, n_bins)
+    if n_tracks == 2:
+        g = coherence(n, model.track)
+        coef[1] = g * coef[0] + np.sqrt(1.0 - g * g) * coef[1]
+    shift = np.exp(-2j * np.pi * k[None, :] * (delay[:, None] / n_fft))  # rear: x(m − D)
+    spectra = np.empty((model.n_corners, gd.size, k.size), complex)
+    for c, (right, rear) in enumerate(zip(model.is_right, model.is_rear, strict=True)):
+        np.multiply(coef[int(right)], shift if rear else 1.0, out=spectra[c])
+    out = scipy.fft.irfft(spectra, n=n_fft, axis=-1)[..., :n_samples]  # (n_c, n_rec, T)
+    return np.ascontiguousarray(out.transpose(2, 1, 0))
+
+
+def initial_state(model: SecondOrderModel, q0: np.ndarray) -> np.ndarray:
+    """Static equilibrium on the initial road ``q0`` (..., n_c): ``K z = Kt q0``, zero velocities."""
+    z = np.linalg.solve(
+        model.K, model.Kt @ np.moveaxis(np.asarray(q0, float), -1, 0).reshape(model.n_corners, -1)
+    )
+    z = np.moveaxis(z.reshape((model.n_dof, *np.shape(q0)[:-1])), 0, -1)
+    return np.concatenate([z, np.zeros_like(z)], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Output of :func:`simulate` (arrays indexed record, time, channel).
+
+    ``channels`` noisy sensor signals and ``clean`` noise-free ones (n_rec, T, n_ch) in SI units; ``road``
+    elevation under each corner (n_rec, T, n_c) [m]; ``time`` (T,) [s]; ``distance`` front-axle position
+    (n_rec, T) [m]; ``speed`` (n_rec,) [m/s]; ``road_class`` per record; ``gd_n0`` (n_rec,) [m³];
+    ``noise_std`` (n_rec, n_ch); ``states`` (n_rec, T, n_x) or None; ``dt`` [s].
+    """
+
+    time: np.ndarray
+    channels: np.ndarray
+    clean: np.ndarray
+    road: np.ndarray
+    distance: np.ndarray
+    speed: np.ndarray
+    road_class: tuple[str, ...]
+    gd_n0: np.ndarray
+    noise_std: np.ndarray
+    channel_names: tuple[str, ...]
+    corner_names: tuple[str, ...]
+    states: np.ndarray | None
+    dt: float
+    model: str
+
+
+def _per_record(value, n: int, name: str) -> list:
+    if isinstance(value, (str, int, float, np.floating, np.integer)):
+        return [value] * n
+    vals = list(value)
+    if len(vals) != n:
+        raise ValueError(f"{name} needs one value or n_records={n} values, got {len(vals)}")
+    return vals
+
+
+def _positive(name: str, value: float, unit: str) -> float:
+    v = float(value)
+    if not (np.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a finite number > 0 [{unit}], got {value!r}")
+    return v
+
+
+def simulate(
+    model: str = "full",
+    *,
+    vehicle: FullCarParams | HalfCarParams | QuarterCarParams | None = None,
+    road_class: str | Sequence[str] = "B",
+    speed_kmh: float | Sequence[float] = 60.0,
+    duration_s: float = 12.5,
+    dt: float = 0.01,
+    channels: Sequence[str] | None = None,
+    sensor_noise: float = 0.0,
+    n_records: int = 1,
+    seed: int | np.random.Generator | None = None,
+    band: Sequence[float] = DEFAULT_BAND,
+    return_states: bool = False,
+) -> SimulationResult:
+    """Simulate ``n_records`` independent records of the passive car over random ISO 8608 roads.
+
+    Parameters
+    ----------
+    model: ``"full"`` (7-DOF), ``"half"`` or ``"quarter"``.
+    vehicle: parameter set (defaults: the paper's car).
+    road_class: ISO class ``"A"``–``"H"``, or one per record.
+    speed_kmh: constant speed [km/h], or one per record.
+    duration_s, dt: record length and sample interval [s]; ``T = round(duration_s / dt)`` samples.
+    channels: output channels (default heave + pitch acceleration; the quarter car: heave). ``"speed"`` [m/s] is
+        allowed and noise-free.
+    sensor_noise: white Gaussian noise std as a fraction of each clean channel's stationary RMS on that
+        record's class and speed (:func:`road_env.spectral.channel_rms`).
+    n_records: number of records; each gets its own independent road (left/right coherent for the full car).
+    seed: seed or ``np.random.Generator``; the same seed gives identical records.
+    band: spatial band of the synthesised roads [cycles/m].
+    return_states: also return the state trajectories.
+
+    The car starts at static equilibrium on the road under its wheels at t = 0 (:func:`initial_state`).
+    """
+    car = build_model(model, vehicle)
+    n_records = int(n_records)
+    if n_records < 1:
+        raise ValueError(f"n_records must be an integer >= 1, got {n_records!r}")
+    duration_s = _positive("duration_s", duration_s, "s")
+    dt = _positive("dt", dt, "s")
+    if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
+        raise ValueError(f"sensor_noise must be a finite fraction >= 0, got {sensor_noise!r}")
+    band = validate_band(band)
+    channels = tuple(DEFAULT_CHANNELS[model] if channels is None else channels)
+    if not channels:
+        raise ValueError(f"channels must name at least one of {['speed', *available_channels(model)]}")
+    phys = tuple(c for c in channels if c != "speed")
+    classes = [str(c) for c in _per_record(road_class, n_records, "road_class")]
+    gds = np.array([gd_n0(c) for c in classes])  # validates the class names
+    speeds = np.array(
+        [_positive("speed_kmh", v, "km/h") for v in _per_record(speed_kmh, n_records, "speed_kmh")]
+    )
+    speeds = speeds / 3.6
+    rng = np.random.default_rng(seed)
+
+    n_steps = round(duration_s / dt)
+    if n_steps < 1:
+        raise ValueError(f"duration_s={duration_s} s is shorter than one step dt={dt} s")
+    dss = discretize(state_space(car, phys), dt)
+    t = np.arange(n_steps + 1) * dt
+    q = sample_wheel_roads(car, gds, speeds, n_steps + 1, dt, rng, band)  # (T+1, n_rec, n_c), time-major
+
+    # Road contribution to each step, all at once; then one matrix product per sample over all records
+    # (time-major arrays keep every per-step slice contiguous).
+    n_x = dss.Ad.shape[0]
+    flat = q.reshape(-1, car.n_corners)
+    drive = (flat @ dss.B0.T).reshape(n_steps + 1, n_records, n_x)[:-1]
+    drive += (flat @ dss.B1.T).reshape(n_steps + 1, n_records, n_x)[1:]  # (T, n_rec, n_x)
+    X = np.empty((n_steps, n_records, n_x))
+    x = initial_state(car, q[0])
+    AdT = np.ascontiguousarray(dss.Ad.T)
+    for k in range(n_steps):
+        X[k] = x
+        x = x @ AdT
+        x += drive[k]
+    ss = dss.continuous
+    Y = (X.reshape(-1, n_x) @ ss.C.T).reshape(n_steps, n_records, -1)
+    if ss.Dq.any():
+        Y += q[:-1] @ ss.Dq.T
+    if ss.Dqd.any():  # road velocity: slope of the step ending at each sample (first sample: first step)
+        slope = np.diff(q, axis=0) / dt
+        Y += np.concatenate([slope[:1], slope[:-1]], axis=0) @ ss.Dqd.T
+    Y = np.swapaxes(Y, 0, 1)  # (n_rec, T, n_phys)
+
+    noise_std = np.zeros((n_records, len(channels)))
+    clean = np.empty((n_records, n_steps, len(channels)))
+    j = 0
+    for i, ch in enumerate(channels):
+        if ch == "speed":
+            clean[..., i] = speeds[:, None]
+        else:
+            clean[..., i] = Y[..., j]
+            j += 1
+    if sensor_noise > 0 and phys:
+        idx = [i for i, c in enumerate(channels) if c != "speed"]
+        for gd in np.unique(gds):
+            for v in np.unique(speeds):
+                sel = (gds == gd) & (speeds == v)
+                if sel.any():
+                    noise_std[np.ix_(sel, idx)] = sensor_noise * channel_rms(car, phys, gd, v, band)
+    noisy = clean + noise_std[:, None, :] * rng.standard_normal(clean.shape)
+
+    return SimulationResult(
+        time=t[:-1],
+        channels=noisy,
+        clean=clean,
+        road=np.ascontiguousarray(np.swapaxes(q[:-1], 0, 1)),
+        distance=speeds[:, None] * t[None, :-1],
+        speed=speeds,
+        road_class=tuple(classes),
+        gd_n0=gds,
+        noise_std=noise_std,
+        channel_names=channels,
+        corner_names=car.corner_names,
+        states=np.swapaxes(X, 0, 1) if return_states else None,
+        dt=dt,
+        model=model,
+    )
+
+
+__all__ = [
+    "DEFAULT_CHANNELS",
+    "ISO_CLASSES",
+    "SimulationResult",
+    "initial_state",
+    "road_inputs",
+    "sample_wheel_roads",
+    "simulate",
+]

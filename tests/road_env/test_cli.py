@@ -1,0 +1,56 @@
+"""The ``road-env`` console script: help, happy paths and bad-input exit codes (subprocess, as a user runs it)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "road_env.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def test_help_lists_every_subcommand():
+    out = run("--help")
+    assert out.returncode == 0
+    for name in ("simulate", "bench", "reproduce", "bound"):
+        assert name in out.stdout
+
+
+def test_simulate_prints_summary_and_json(tmp_path):
+    path = tmp_path / "sim.json"
+    out = run("simulate", "--n-records", "2", "--duration-s", "2", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "heave_acc" in out.stdout and "road_LF" in out.stdout
+    rows = json.loads(path.read_text())
+    assert {r["signal"] for r in rows} >= {"heave_acc", "pitch_acc", "road_RR"}
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("simulate", "--road-class", "Z"), "unknown ISO 8608 road class 'Z'"),
+        (("simulate", "--dt", "0"), "dt must be a finite number > 0"),
+        (("simulate", "--model", "bus"), "unknown model 'bus'"),
+        (("bound", "--sensors", "yaw_acc"), "unknown channel(s) ['yaw_acc']"),
+        (("bound", "--speed-kmh", "-5"), "speed_kmh must be a finite number > 0"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_reason(args, message):
+    out = run(*args)
+    assert out.returncode == 2
+    assert message in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bound_prints_rmax(tmp_path):
+    path = tmp_path / "b.json"
+    out = run("bound", "--speed-kmh", "60", "--road-class", "B", "--noise", "0", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    (row,) = json.loads(path.read_text())
+    assert 0.96 < row["R_max_full"] < 0.98
