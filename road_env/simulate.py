@@ -249,11 +249,9 @@ def simulate(
             j += 1
     if sensor_noise > 0 and phys:
         idx = [i for i, c in enumerate(channels) if c != "speed"]
-        for gd in np.unique(gds):
-            for v in np.unique(speeds):
-                sel = (gds == gd) & (speeds == v)
-                if sel.any():
-                    noise_std[np.ix_(sel, idx)] = sensor_noise * channel_rms(car, phys, gd, v, band)
+        v_unique, inverse = np.unique(speeds, return_inverse=True)
+        unit_rms = channel_rms(car, phys, 1.0, v_unique, band)  # RMS scales exactly with √Gd(n0)
+        noise_std[:, idx] = sensor_noise * unit_rms[inverse] * np.sqrt(gds)[:, None]
     noisy = clean + noise_std[:, None, :] * rng.standard_normal(clean.shape)
 
     return SimulationResult(

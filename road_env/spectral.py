@@ -78,24 +78,48 @@ def channel_rms(
     model: SecondOrderModel,
     channels: Sequence[str],
     gd_n0: float,
-    speed: float,
+    speed: float | np.ndarray,
     band: Sequence[float] = DEFAULT_BAND,
+    n_freq: int = 1500,
 ) -> np.ndarray:
     """Stationary RMS of each clean channel on an ISO road of ``gd_n0`` [m³] at ``speed`` [m/s].
 
     ``σ² = ∫ diag(H S_q Hᴴ) df`` over the road band. This is how sensor noise is scaled everywhere in road_env:
     noise std = ``sensor_noise × channel_rms`` (the same number in the environments and the batch simulation,
-    independent of the particular random road).
+    independent of the particular random road). ``speed`` may be an array: the result is then
+    (n_speeds, n_channels), computed for all speeds at once.
+
+    In spatial frequency the integral is ``∫ diag(H(2πi n v) S_tr(n) Hᴴ) dn`` with the track spectra ``S_tr``
+    independent of ``v``; the rear-axle delay is the phase ``exp(−2πi n·wheelbase)``. ``H`` is evaluated in modal
+    form, ``C V (sI − Λ)⁻¹ V⁻¹ (Bq + s Bqd) + Dq + s Dqd``, which vectorises over speeds and frequencies.
     """
-    if not (np.isfinite(speed) and speed > 0):
-        raise ValueError(f"speed must be a finite number > 0 [m/s], got {speed!r}")
+    speeds = np.asarray(speed, float)
+    if not (np.all(np.isfinite(speeds)) and np.all(speeds > 0)):
+        raise ValueError(f"speed must be finite and > 0 [m/s], got {speed!r}")
     channels = tuple(channels)
+    flat = speeds.reshape(-1)
     if not channels:
-        return np.zeros(0)
+        return np.zeros((*speeds.shape, 0))
+    lo, hi = validate_band(band)
     ss = state_space(model, channels)
-    f = frequency_grid(speed, band)
+    lam, V = np.linalg.eig(ss.A)
+    Vinv = np.linalg.inv(V)
+    G, P0, P1 = ss.C @ V, Vinv @ ss.Bq, Vinv @ ss.Bqd
+    n = np.geomspace(lo, hi, n_freq)
     n_tracks = 2 if model.name == "full" else 1
-    H = track_response(ss, f, speed)
-    S = track_cross_spectrum(f, gd_n0, speed, n_tracks, model.track or 1.0, band)
-    Syy = np.einsum("fit,fts,fis->fi", H, S, H.conj()).real
-    return np.sqrt(np.trapezoid(Syy, f, axis=0))
+    S = track_cross_spectrum(n, gd_n0, 1.0, n_tracks, model.track or 1.0, (lo, hi))  # Gd(n) ⊗ coherency
+    phase = np.exp(-2j * np.pi * n[:, None] * model.wheelbase * model.is_rear[None, :])  # (n_f, n_c)
+    to_track = (
+        np.eye(n_tracks)[model.is_right.astype(int)] if n_tracks == 2 else np.ones((model.n_corners, 1))
+    )
+    out = np.empty((flat.size, len(channels)))
+    for i0 in range(0, flat.size, 64):
+        v = flat[i0 : i0 + 64]
+        s_ = 2j * np.pi * n[None, :] * v[:, None]  # (b, n_f)
+        R = 1.0 / (s_[..., None] - lam)  # (b, n_f, n_x)
+        GR = G[None, None] * R[:, :, None, :]  # (b, n_f, n_y, n_x)
+        Hc = GR @ P0 + (GR * s_[..., None, None]) @ P1 + ss.Dq + s_[..., None, None] * ss.Dqd
+        Ht = (Hc * phase[None, :, None, :]) @ to_track  # (b, n_f, n_y, n_t)
+        Syy = np.einsum("bfyt,fts,bfys->bfy", Ht, S, Ht.conj()).real
+        out[i0 : i0 + 64] = np.sqrt(np.trapezoid(Syy, n, axis=1))
+    return out.reshape(*speeds.shape, len(channels))
