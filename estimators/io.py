@@ -1,0 +1,198 @@
+"""Save files for estimators: one atomic write, one validated read.
+
+Every estimator file is a single ``torch.save`` archive holding only plain data — a dict with tensors, strings
+and ints — so it loads with ``torch.load(..., weights_only=True)`` and never unpickles an arbitrary object:
+
+``{"format": "road_env.estimator", "format_version": 1, "kind": <class name>, "package_version": <road_env
+version>, "meta_json": <JSON string>, "tensors": {name: Tensor}}``
+
+``meta_json`` holds the estimator's constructor settings and its fitted scalar state; ``tensors`` holds
+network weights and array statistics (float64, so a load reproduces predictions bitwise).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import torch
+
+import road_env
+
+__all__ = [
+    "FILE_FORMAT",
+    "FORMAT_VERSION",
+    "atomic_write",
+    "load_checkpoint",
+    "save_checkpoint",
+]
+
+FILE_FORMAT = "road_env.estimator"
+FORMAT_VERSION = 1
+_TOP_LEVEL_KEYS = ("format", "format_version", "kind", "package_version", "meta_json", "tensors")
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> Path:
+    """Write a file so that readers see either the old complete file or the new complete file.
+
+    The data go to a temporary file in the destination directory (same file system, so the final rename is
+    atomic), which is flushed and ``fsync``-ed before ``os.replace`` moves it over ``path``; the directory is
+    then ``fsync``-ed where the platform allows. If ``write`` raises, the temporary file is removed and an
+    existing file at ``path`` is left untouched.
+
+    Parameters
+    ----------
+    path
+        Destination file. Its directory must exist.
+    write
+        Called once with the open binary temporary file.
+
+    Returns
+    -------
+    Path
+        The destination path.
+    """
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise FileNotFoundError(f"cannot save to {path}: directory {directory} does not exist")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp_name, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+        raise
+    # Persist the rename itself; not possible on every platform (e.g. Windows), hence best effort.
+    with contextlib.suppress(OSError):
+        dir_fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    return path
+
+
+def _major(version: str) -> str:
+    return str(version).split(".", 1)[0]
+
+
+def save_checkpoint(
+    path: str | os.PathLike[str],
+    *,
+    kind: str,
+    meta: Mapping[str, Any],
+    tensors: Mapping[str, torch.Tensor],
+) -> Path:
+    """Atomically write an estimator file (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    path
+        Destination file (conventionally ``*.pt``).
+    kind
+        Estimator class name; :func:`load_checkpoint` refuses a file of another kind.
+    meta
+        JSON-serialisable settings and scalar state. Floats are written with ``repr`` precision, so they
+        round-trip exactly.
+    tensors
+        Named tensors (weights, statistics); saved detached, contiguous and on the CPU.
+    """
+    try:
+        meta_json = json.dumps(dict(meta), allow_nan=False, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"cannot save {kind} to {path}: metadata is not plain finite JSON ({exc})") from exc
+    payload = {
+        "format": FILE_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "kind": kind,
+        "package_version": road_env.__version__,
+        "meta_json": meta_json,
+        "tensors": {name: t.detach().cpu().contiguous().clone() for name, t in tensors.items()},
+    }
+    return atomic_write(path, lambda f: torch.save(payload, f))
+
+
+def load_checkpoint(
+    path: str | os.PathLike[str],
+    *,
+    kind: str,
+    required_meta: tuple[str, ...] = (),
+    required_tensors: tuple[str, ...] = (),
+) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    """Read and validate an estimator file written by :func:`save_checkpoint`.
+
+    Parameters
+    ----------
+    path
+        File to read.
+    kind
+        Expected estimator class name.
+    required_meta, required_tensors
+        Keys that must be present in the metadata and in the tensors.
+
+    Returns
+    -------
+    meta, tensors
+        The decoded metadata dict and the tensors.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file is not a readable estimator file (corrupt, truncated, a pickled object), has another
+        format version, was written by an incompatible ``road_env`` major version, holds another estimator
+        kind, or lacks a required key. The message names the file and the problem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"estimator file {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several unrelated types for corrupt archives
+        raise ValueError(
+            f"{path} is not a readable road_env estimator file (corrupt or truncated?): {exc}"
+        ) from exc
+    if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
+        raise ValueError(f"{path} is not a road_env estimator file (no {FILE_FORMAT!r} header)")
+    missing = [k for k in _TOP_LEVEL_KEYS if k not in payload]
+    if missing:
+        raise ValueError(f"{path} is missing the entries {missing}")
+    version = payload["format_version"]
+    if version != FORMAT_VERSION:
+        raise ValueError(
+            f"{path} has file format version {version!r}; this road_env {road_env.__version__} reads "
+            f"version {FORMAT_VERSION} only"
+        )
+    saved_pkg = str(payload["package_version"])
+    if _major(saved_pkg) != _major(road_env.__version__):
+        raise ValueError(
+            f"{path} was written by road_env {saved_pkg}, whose major version is incompatible with the "
+            f"installed road_env {road_env.__version__}"
+        )
+    if payload["kind"] != kind:
+        raise ValueError(f"{path} holds a {payload['kind']!r}, not a {kind!r}")
+    try:
+        meta = json.loads(payload["meta_json"])
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path} has unreadable metadata: {exc}") from exc
+    tensors = payload["tensors"]
+    if not isinstance(meta, dict) or not isinstance(tensors, dict):
+        raise ValueError(f"{path} has malformed metadata or tensors")
+    if not all(isinstance(t, torch.Tensor) for t in tensors.values()):
+        raise ValueError(f"{path}: every stored tensor entry must be a tensor")
+    missing_meta = [k for k in required_meta if k not in meta]
+    missing_tensors = [k for k in required_tensors if k not in tensors]
+    if missing_meta or missing_tensors:
+        raise ValueError(f"{path} is missing metadata {missing_meta} and/or tensors {missing_tensors}")
+    return meta, tensors

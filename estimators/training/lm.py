@@ -1,0 +1,267 @@
+"""Levenberg–Marquardt least squares, after MATLAB's ``trainlm``.
+
+Each epoch solves ``(JᵀJ + mu·I) dθ = −Jᵀr`` (Cholesky, LAPACK) for the residuals ``r(θ)`` and their Jacobian ``J``. A
+step that lowers the training performance (mean squared residual, MATLAB's ``mse``) is taken and ``mu`` is
+multiplied by ``mu_dec``; otherwise ``mu`` is multiplied by ``mu_inc`` and the step recomputed, until ``mu``
+exceeds ``mu_max``. Training stops, in ``trainlm``'s order of checks, when the performance reaches ``goal``,
+after ``epochs`` epochs, after ``max_time`` seconds, when the gradient norm falls below ``min_grad``, when
+``mu`` exceeds ``mu_max``, or when the validation performance has failed to improve ``max_fail`` epochs in a
+row; with a validation function the parameters with the best validation performance are returned (as
+``trainlm`` does).
+
+Defaults are ``trainlm``'s: ``mu=1e-3, mu_dec=0.1, mu_inc=10, mu_max=1e10, min_grad=1e-7, max_fail=6,
+epochs=1000, goal=0``. The Jacobian comes from ``torch.func.jacfwd`` unless the caller supplies a faster one
+(forward mode, since the parameters are far fewer than the residuals).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import torch
+from torch.func import jacfwd
+from tqdm.auto import tqdm
+
+__all__ = ["LMResult", "ParamLayout", "levenberg_marquardt"]
+
+Params = torch.Tensor | Mapping[str, torch.Tensor]
+
+
+class ParamLayout:
+    """Flatten a dict of tensors into one float64 vector and back (dict order = vector order).
+
+    A bare 1-D tensor is its own layout.
+    """
+
+    def __init__(self, params: Params) -> None:
+        self.is_dict = isinstance(params, Mapping)
+        items = list(params.items()) if self.is_dict else [("", params)]
+        self.names = [n for n, _ in items]
+        self.shapes = [tuple(t.shape) for _, t in items]
+        self.numels = [math.prod(s) for s in self.shapes]
+        self.size = sum(self.numels)
+
+    def flatten(self, params: Params) -> torch.Tensor:
+        if not self.is_dict:
+            return params.detach().reshape(-1).to(torch.float64).clone()
+        return torch.cat([params[n].detach().reshape(-1).to(torch.float64) for n in self.names])
+
+    def unflatten(self, theta: torch.Tensor) -> Params:
+        if not self.is_dict:
+            return theta.view(self.shapes[0])
+        parts = torch.split(theta, self.numels)
+        return {n: p.view(s) for n, p, s in zip(self.names, parts, self.shapes, strict=True)}
+
+
+def _normal_equations(r: torch.Tensor, j: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """``JᵀJ`` (upper triangle, BLAS ``syrk``: half the work of a general product, 2.5× faster here) and ``Jᵀr``."""
+    jn = j.to(torch.float64).contiguous().numpy()
+    jtj = scipy.linalg.blas.dsyrk(1.0, jn.T, trans=0)  # jn.T is Fortran-ordered: no copy
+    return jtj, jn.T @ r.to(torch.float64).numpy()
+
+
+@dataclass(frozen=True)
+class LMResult:
+    """Outcome of :func:`levenberg_marquardt`.
+
+    Attributes
+    ----------
+    params
+        Returned parameters (best validation performance if a validation function was given, else the last),
+        in the structure of ``params0``, float64.
+    perf
+        Training performance (mean squared residual) at the start of each epoch and after the last one.
+    val_perf
+        Validation performance at the same points, or ``None``.
+    mu
+        ``mu`` at the same points.
+    gradient
+        Norm of the gradient of the sum of squared residuals, ``‖2 Jᵀr‖``, at the same points.
+    stop_reason
+        One of ``"goal"``, ``"max_epochs"``, ``"max_time"``, ``"min_grad"``, ``"max_mu"``, ``"validation"``.
+    epochs
+        Number of epochs run (Levenberg–Marquardt iterations).
+    best_epoch
+        Index into the histories of the returned parameters.
+    """
+
+    params: Params
+    perf: np.ndarray
+    val_perf: np.ndarray | None
+    mu: np.ndarray
+    gradient: np.ndarray
+    stop_reason: str
+    epochs: int
+    best_epoch: int
+
+
+def levenberg_marquardt(
+    residual_fn: Callable[[Params], torch.Tensor],
+    params0: Params,
+    *,
+    jacobian_fn: Callable[[Params], tuple[torch.Tensor, torch.Tensor]] | None = None,
+    val_fn: Callable[[Params], float] | None = None,
+    epochs: int = 1000,
+    goal: float = 0.0,
+    mu: float = 1e-3,
+    mu_dec: float = 0.1,
+    mu_inc: float = 10.0,
+    mu_max: float = 1e10,
+    min_grad: float = 1e-7,
+    max_fail: int = 6,
+    max_time: float = math.inf,
+    progress: bool = False,
+) -> LMResult:
+    """Minimise ``mean(residual_fn(θ)²)`` by Levenberg–Marquardt (MATLAB ``trainlm``; see the module
+    docstring).
+
+    Parameters
+    ----------
+    residual_fn
+        ``θ → r``, residuals of shape ``(N,)``; ``θ`` has the structure of ``params0`` (float64).
+    params0
+        Initial parameters: a 1-D tensor or a dict of tensors.
+    jacobian_fn
+        Optional ``θ → (r, J)`` with ``J`` of shape ``(N, P)``, columns in the flattened order of ``params0``
+        (dict order, each tensor row-major). Default: ``torch.func.jacfwd`` of ``residual_fn``.
+    val_fn
+        Optional ``θ → validation performance`` (lower is better) for early stopping.
+    epochs, goal, mu, mu_dec, mu_inc, mu_max, min_grad, max_fail, max_time
+        As ``trainlm``'s ``trainParam`` (``max_time`` is ``time`` [s]).
+    progress
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    LMResult
+    """
+    if epochs < 0 or max_fail < 1 or not (0.0 < mu_dec < 1.0 < mu_inc) or mu <= 0.0:
+        raise ValueError(
+            f"invalid LM settings: epochs={epochs} (>= 0), max_fail={max_fail} (>= 1), "
+            f"mu={mu} (> 0), mu_dec={mu_dec} (in (0, 1)), mu_inc={mu_inc} (> 1)"
+        )
+    layout = ParamLayout(params0)
+    theta = layout.flatten(params0)
+
+    def residuals(th: torch.Tensor) -> torch.Tensor:
+        return residual_fn(layout.unflatten(th))
+
+    if jacobian_fn is None:
+
+        def with_aux(th: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            res = residuals(th)
+            return res, res
+
+        jac = jacfwd(with_aux, has_aux=True)
+
+        def jacobian(th: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            j, r = jac(th)
+            return r.detach(), j.detach()
+
+    else:
+
+        def jacobian(th: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            r, j = jacobian_fn(layout.unflatten(th))
+            return r.detach(), j.detach()
+
+    def validation(th: torch.Tensor) -> float:
+        v = float(val_fn(layout.unflatten(th)))
+        return v if math.isfinite(v) else math.inf
+
+    start = time.perf_counter()
+    r, j = jacobian(theta)
+    if r.ndim != 1 or j.shape != (r.shape[0], layout.size):
+        raise ValueError(
+            f"residuals must be (N,) and the Jacobian (N, {layout.size}); got {r.shape}, {j.shape}"
+        )
+    if not (torch.isfinite(r).all() and torch.isfinite(j).all()):
+        raise ValueError("residuals or Jacobian are not finite at the initial parameters")
+    n = r.shape[0]
+    perf = float(r @ r) / n
+    jtj, jtr = _normal_equations(r, j)
+    grad = 2.0 * float(np.linalg.norm(jtr))
+    best_theta = theta
+    val = validation(theta) if val_fn is not None else None
+    best_val = val
+    best_epoch = 0
+    fails = 0
+    hist_perf, hist_val, hist_mu, hist_grad = [perf], [val], [mu], [grad]
+    stop = "max_epochs"
+    bar = tqdm(total=epochs, disable=not progress, desc="LM", leave=False)
+    epoch = 0
+    try:
+        while True:
+            if perf <= goal:
+                stop = "goal"
+            elif epoch >= epochs:
+                stop = "max_epochs"
+            elif time.perf_counter() - start >= max_time:
+                stop = "max_time"
+            elif grad < min_grad:
+                stop = "min_grad"
+            elif mu > mu_max:
+                stop = "max_mu"
+            elif val_fn is not None and fails >= max_fail:
+                stop = "validation"
+            else:
+                stop = ""
+            if stop:
+                break
+            accepted = False
+            while mu <= mu_max:
+                a = jtj.copy()
+                a[np.diag_indices_from(a)] += mu
+                try:
+                    chol = scipy.linalg.cho_factor(a, lower=False, overwrite_a=True, check_finite=False)
+                except (np.linalg.LinAlgError, ValueError):
+                    chol = None  # not positive definite in floating point: treat as a failed step
+                if chol is not None:
+                    step = scipy.linalg.cho_solve(chol, jtr, check_finite=False)
+                    trial = theta - torch.from_numpy(step)
+                    r_trial = residuals(trial).detach()
+                    perf_trial = float(r_trial @ r_trial) / n
+                    if math.isfinite(perf_trial) and perf_trial < perf:
+                        theta, perf = trial, perf_trial
+                        mu = max(mu * mu_dec, 1e-20)
+                        accepted = True
+                        break
+                mu *= mu_inc  # singular system or no decrease: more gradient-descent-like step
+            epoch += 1
+            if accepted:
+                r, j = jacobian(theta)
+                jtj, jtr = _normal_equations(r, j)
+                grad = 2.0 * float(np.linalg.norm(jtr))
+            if val_fn is not None:
+                val = validation(theta)
+                if val < best_val:
+                    best_val, best_theta, best_epoch, fails = val, theta, epoch, 0
+                else:
+                    fails += 1  # trainlm counts "no improvement" as a failure, ties included
+            else:
+                best_theta, best_epoch = theta, epoch
+            hist_perf.append(perf)
+            hist_val.append(val)
+            hist_mu.append(mu)
+            hist_grad.append(grad)
+            bar.update(1)
+            if progress:
+                bar.set_postfix(
+                    perf=f"{perf:.3e}", val=f"{val:.3e}" if val is not None else "-", mu=f"{mu:.0e}"
+                )
+    finally:
+        bar.close()
+    return LMResult(
+        params=layout.unflatten(best_theta.clone()),
+        perf=np.asarray(hist_perf),
+        val_perf=np.asarray(hist_val, dtype=np.float64) if val_fn is not None else None,
+        mu=np.asarray(hist_mu),
+        gradient=np.asarray(hist_grad),
+        stop_reason=stop,
+        epochs=epoch,
+        best_epoch=best_epoch,
+    )
