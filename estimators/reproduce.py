@@ -94,8 +94,13 @@ def run_p1(
             u = _inputs(rec, names)
             est = make(base_seed + s, names).fit(u[:N_TRAIN], y[:N_TRAIN])
             closed = est.predict(u)
-            open_ = est.predict_open_loop(u, y) if method != "BP" else closed
-            for mode, pred in (("open_loop", open_), ("closed_loop", closed)):
+            # BP has no feedback: it never sees the road, so its one score is a closed-loop (deployable) one.
+            modes = (
+                (("closed_loop", closed),)
+                if method == "BP"
+                else (("open_loop", est.predict_open_loop(u, y)), ("closed_loop", closed))
+            )
+            for mode, pred in modes:
                 raw.setdefault((method, mode, road_class, noise), []).append(_scores(pred, y))
                 if s == 0:
                     preds.setdefault((road_class, noise), {})[f"{method} {mode}"] = pred
