@@ -21,11 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
+from threadpoolctl import threadpool_limits
 
 from road_env.road import DEFAULT_BAND, ISO_CLASSES, coherence, gd_n0, interp_uniform, validate_band
 from road_env.road.iso8608 import W, psd_integral
 from road_env.spectral import channel_rms
 from road_env.vehicle import (
+    DiscreteStateSpace,
     FullCarParams,
     HalfCarParams,
     QuarterCarParams,
@@ -137,6 +139,63 @@ class SimulationResult:
     model: str
 
 
+_CHUNK = 128  # records simulated together: buffers stay below glibc's mmap threshold and are reused
+
+
+def _run(dss: DiscreteStateSpace, car: SecondOrderModel, q: np.ndarray) -> np.ndarray:
+    """States (T, n, n_x) for roads ``q`` (T+1, n, n_c), time-major so every per-step slice is contiguous."""
+    n_steps, n, n_c = q.shape[0] - 1, q.shape[1], q.shape[2]
+    n_x = dss.Ad.shape[0]
+    flat = q.reshape(-1, n_c)
+    drive = (flat @ dss.B0.T).reshape(n_steps + 1, n, n_x)[:-1]  # road contribution to every step at once
+    drive += (flat @ dss.B1.T).reshape(n_steps + 1, n, n_x)[1:]
+    X = np.empty((n_steps, n, n_x))
+    x = initial_state(car, q[0])
+    AdT = np.ascontiguousarray(dss.Ad.T)
+    for k in range(n_steps):
+        X[k] = x
+        x = x @ AdT
+        x += drive[k]
+    return X
+
+
+def _outputs(dss: DiscreteStateSpace, X: np.ndarray, q: np.ndarray, dt: float) -> np.ndarray:
+    """Channels (T, n, n_y) from states and roads; the road velocity is the slope of the step ending at each
+    sample (at the first sample: the first step's slope)."""
+    ss = dss.continuous
+    Y = X @ ss.C.T
+    if ss.Dq.any():
+        Y += q[:-1] @ ss.Dq.T
+    if ss.Dqd.any():
+        slope = np.diff(q, axis=0) / dt
+        Y += np.concatenate([slope[:1], slope[:-1]], axis=0) @ ss.Dqd.T
+    return Y
+
+
+def _simulate_chunks(
+    car: SecondOrderModel,
+    dss: DiscreteStateSpace,
+    gds: np.ndarray,
+    speeds: np.ndarray,
+    n_steps: int,
+    dt: float,
+    rng: np.random.Generator,
+    band: tuple[float, float],
+    road: np.ndarray,
+    Y: np.ndarray,
+    X: np.ndarray | None,
+) -> None:
+    """Fill ``road``, ``Y`` (and ``X``) chunk by chunk of records."""
+    for r0 in range(0, gds.size, _CHUNK):
+        sl = slice(r0, min(r0 + _CHUNK, gds.size))
+        q = sample_wheel_roads(car, gds[sl], speeds[sl], n_steps + 1, dt, rng, band)  # (T+1, n, n_c)
+        road[sl] = np.swapaxes(q[:-1], 0, 1)
+        Xc = _run(dss, car, q)
+        Y[sl] = np.swapaxes(_outputs(dss, Xc, q, dt), 0, 1)
+        if X is not None:
+            X[sl] = np.swapaxes(Xc, 0, 1)
+
+
 def _per_record(value, n: int, name: str) -> list:
     if isinstance(value, (str, int, float, np.floating, np.integer)):
         return [value] * n
@@ -214,29 +273,13 @@ def simulate(
         raise ValueError(f"duration_s={duration_s} s is shorter than one step dt={dt} s")
     dss = discretize(state_space(car, phys), dt)
     t = np.arange(n_steps + 1) * dt
-    q = sample_wheel_roads(car, gds, speeds, n_steps + 1, dt, rng, band)  # (T+1, n_rec, n_c), time-major
-
-    # Road contribution to each step, all at once; then one matrix product per sample over all records
-    # (time-major arrays keep every per-step slice contiguous).
-    n_x = dss.Ad.shape[0]
-    flat = q.reshape(-1, car.n_corners)
-    drive = (flat @ dss.B0.T).reshape(n_steps + 1, n_records, n_x)[:-1]
-    drive += (flat @ dss.B1.T).reshape(n_steps + 1, n_records, n_x)[1:]  # (T, n_rec, n_x)
-    X = np.empty((n_steps, n_records, n_x))
-    x = initial_state(car, q[0])
-    AdT = np.ascontiguousarray(dss.Ad.T)
-    for k in range(n_steps):
-        X[k] = x
-        x = x @ AdT
-        x += drive[k]
-    ss = dss.continuous
-    Y = (X.reshape(-1, n_x) @ ss.C.T).reshape(n_steps, n_records, -1)
-    if ss.Dq.any():
-        Y += q[:-1] @ ss.Dq.T
-    if ss.Dqd.any():  # road velocity: slope of the step ending at each sample (first sample: first step)
-        slope = np.diff(q, axis=0) / dt
-        Y += np.concatenate([slope[:1], slope[:-1]], axis=0) @ ss.Dqd.T
-    Y = np.swapaxes(Y, 0, 1)  # (n_rec, T, n_phys)
+    road = np.empty((n_records, n_steps, car.n_corners))
+    Y = np.empty((n_records, n_steps, len(phys)))
+    X = np.empty((n_records, n_steps, dss.Ad.shape[0])) if return_states else None
+    # Records in chunks: bounded working memory, and buffers small enough to be reused between chunks.
+    # The per-step products are tiny: BLAS threads only add synchronisation, so the loop runs on one.
+    with threadpool_limits(limits=1, user_api="blas"):
+        _simulate_chunks(car, dss, gds, speeds, n_steps, dt, rng, band, road, Y, X)
 
     noise_std = np.zeros((n_records, len(channels)))
     clean = np.empty((n_records, n_steps, len(channels)))
@@ -252,13 +295,15 @@ def simulate(
         v_unique, inverse = np.unique(speeds, return_inverse=True)
         unit_rms = channel_rms(car, phys, 1.0, v_unique, band)  # RMS scales exactly with √Gd(n0)
         noise_std[:, idx] = sensor_noise * unit_rms[inverse] * np.sqrt(gds)[:, None]
-    noisy = clean + noise_std[:, None, :] * rng.standard_normal(clean.shape)
+    noisy = (
+        clean + noise_std[:, None, :] * rng.standard_normal(clean.shape) if noise_std.any() else clean.copy()
+    )
 
     return SimulationResult(
         time=t[:-1],
         channels=noisy,
         clean=clean,
-        road=np.ascontiguousarray(np.swapaxes(q[:-1], 0, 1)),
+        road=road,
         distance=speeds[:, None] * t[None, :-1],
         speed=speeds,
         road_class=tuple(classes),
@@ -266,7 +311,7 @@ def simulate(
         noise_std=noise_std,
         channel_names=channels,
         corner_names=car.corner_names,
-        states=np.swapaxes(X, 0, 1) if return_states else None,
+        states=X,
         dt=dt,
         model=model,
     )
