@@ -7,3 +7,7 @@ Importing the package registers the environment ids ``road_env/FullCar-v0``, ``r
 from __future__ import annotations
 
 __version__ = "0.1.0"
+
+from road_env.envs.registration import register_envs as _register_envs
+
+_register_envs()

@@ -71,13 +71,17 @@ def sample_wheel_roads(
     speed: np.ndarray,
     n_samples: int,
     dt: float,
-    rng: np.random.Generator,
+    rng: np.random.Generator | Sequence[np.random.Generator],
     band: Sequence[float] = DEFAULT_BAND,
 ) -> np.ndarray:
     """Random ISO 8608 road under each corner at ``t_k = k·dt``, time-major: (n_samples, n_records, n_c) [m].
 
     ``gd`` (n_records,) Gd(n0) [m³] and ``speed`` (n_records,) [m/s] per record; the front axle is at distance
     ``v·t``. See the module docstring for the method. All records are synthesised in one ``irfft``.
+
+    ``rng`` is one generator for all records, or one per record: then record r draws its coefficients from
+    ``rng[r]`` alone, exactly as a one-record call with that generator does (records of one speed give the
+    same roads batched or one by one; the FFT length depends on the slowest speed of the call).
     """
     lo, hi = validate_band(band)
     gd, speed = np.asarray(gd, float), np.asarray(speed, float)
@@ -86,17 +90,24 @@ def sample_wheel_roads(
     need = max(n_samples + int(np.ceil(delay.max())) + 2, int(np.ceil(2.0 / (lo * dxs.min()))))
     n_fft = scipy.fft.next_fast_len(need, real=True)
     k = np.arange(n_fft // 2 + 1)
-    dn = 1.0 / (n_fft * dxs)[:, None]  # (n_rec, 1) bin spacing [cycles/m]
-    n = k[None, :] * dn
-    power = psd_integral(np.maximum((k - 0.5) * dn, lo), np.minimum((k + 0.5) * dn, hi), 1.0, W) * gd[:, None]
-    power[:, -1] = 0.0  # no power in the (real-only) Nyquist bin, so fractional delays stay exact
     n_tracks = n_tracks_of(model)
-    z = rng.standard_normal((2, n_tracks, gd.size, k.size))
-    coef = (z[0] + 1j * z[1]) * (0.5 * n_fft * np.sqrt(power))  # (n_tracks, n_rec, n_bins)
+    if isinstance(rng, np.random.Generator):
+        z = rng.standard_normal((2, n_tracks, gd.size, k.size))
+    else:
+        if len(rng) != gd.size:
+            raise ValueError(f"need one generator per record ({gd.size}), got {len(rng)}")
+        z = np.stack([g.standard_normal((2, n_tracks, k.size)) for g in rng], axis=2)
+    # Bin powers, coherency and rear-axle phase depend on the speed only: computed once per distinct speed.
+    v_unique, inverse = np.unique(dxs, return_inverse=True)
+    dn = 1.0 / (n_fft * v_unique)[:, None]  # (n_v, 1) bin spacing [cycles/m]
+    unit_power = psd_integral(np.maximum((k - 0.5) * dn, lo), np.minimum((k + 0.5) * dn, hi), 1.0, W)
+    unit_power[:, -1] = 0.0  # no power in the (real-only) Nyquist bin, so fractional delays stay exact
+    amp = (0.5 * n_fft) * np.sqrt(unit_power)[inverse] * np.sqrt(gd)[:, None]  # (n_rec, n_bins)
+    coef = (z[0] + 1j * z[1]) * amp  # (n_tracks, n_rec, n_bins)
     if n_tracks == 2:
-        g = coherence(n, model.track)
+        g = coherence(k[None, :] * dn, model.track)[inverse]
         coef[1] = g * coef[0] + np.sqrt(1.0 - g * g) * coef[1]
-    shift = np.exp(-2j * np.pi * k[None, :] * (delay[:, None] / n_fft))  # rear: x(m − D)
+    shift = np.exp(-2j * np.pi * k[None, :] * (model.wheelbase / v_unique / n_fft)[:, None])[inverse]
     spectra = np.empty((model.n_corners, gd.size, k.size), complex)
     for c, (right, rear) in enumerate(zip(model.is_right, model.is_rear, strict=True)):
         np.multiply(coef[int(right)], shift if rear else 1.0, out=spectra[c])

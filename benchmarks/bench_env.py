@@ -1,0 +1,136 @@
+"""Environment step throughput next to Gymnasium's CartPole, in the same process (ratios, not asserted).
+
+* ``env_vs_cartpole``: ``gymnasium.make("road_env/FullCar-v0")`` (passive, the default) against
+  ``gymnasium.make("CartPole-v1")``, same number of steps, both through ``make``'s wrappers
+  (PassiveEnvChecker, OrderEnforcing, TimeLimit) and both resetting whenever an episode ends (so episode
+  resets are included: CartPole's every ~20 random steps, the car's road synthesis every 1250). Target >= 1.0.
+* ``vec_vs_cartpole_vec``: the native vector env at 1024 sub-environments against CartPole's native vector env
+  at 1024, over more steps than one episode of the car (so one autoreset of all 1024 roads is included).
+  Target >= 0.5. ``vec_step_only_vs_cartpole_vec`` leaves the car's autoreset out.
+* The same figures for the semi-active and active modes (``*_semi_active``, ``*_active``; their vector runs
+  stay inside one episode).
+
+Actions are drawn up front (seeded) so that sampling is not timed. Each measurement is the best of ``repeat``
+runs, CartPole and the car interleaved, so that background load hits both alike.
+
+Run: ``python benchmarks/bench_env.py`` (``--quick`` for a short run).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import road_env  # noqa: F401  (registers the ids)
+
+ENV_ID = "road_env/FullCar-v0"
+
+
+def _single_rate(env: gym.Env, actions: list[Any], seed: int) -> float:
+    env.reset(seed=seed)
+    step, reset = env.step, env.reset
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = step(a)
+        if terminated or truncated:
+            reset()
+    return len(actions) / (time.perf_counter() - t0)
+
+
+def _vector_rate(env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0) -> float:
+    env.reset(seed=seed)
+    for _ in range(warmup):
+        env.step(actions)
+    step = env.step
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        step(actions)
+    return n_steps * env.num_envs / (time.perf_counter() - t0)
+
+
+def bench_env_vs_cartpole(
+    n_steps: int = 50_000, repeat: int = 3, control: str = "passive", env_id: str = ENV_ID
+) -> dict[str, float]:
+    """Single-environment steps/s of ``env_id`` and of CartPole-v1, both via ``gymnasium.make``."""
+    cart = gym.make("CartPole-v1")
+    car = gym.make(env_id, control=control)
+    rng = np.random.default_rng(0)
+    cart_actions = [int(a) for a in rng.integers(0, 2, n_steps)]
+    if control == "passive":
+        car_actions: list[Any] = [0] * n_steps
+    else:
+        shape = car.action_space.shape
+        car_actions = list(rng.uniform(-1, 1, (n_steps, *shape)).astype(np.float32))  # type: ignore[misc]
+    _single_rate(cart, cart_actions[:1000], 0)  # warm-up
+    _single_rate(car, car_actions[:1000], 0)
+    cart_r, car_r = [], []
+    for r in range(repeat):
+        cart_r.append(_single_rate(cart, cart_actions, r))
+        car_r.append(_single_rate(car, car_actions, r))
+    cart.close()
+    car.close()
+    best_cart, best_car = max(cart_r), max(car_r)
+    return {
+        "env_steps_per_s": best_car,
+        "cartpole_steps_per_s": best_cart,
+        "env_vs_cartpole": best_car / best_cart,
+    }
+
+
+def bench_vec_vs_cartpole_vec(
+    num_envs: int = 1024, n_steps: int = 1300, repeat: int = 3, control: str = "passive", env_id: str = ENV_ID
+) -> dict[str, float]:
+    """Native vector env steps/s (sub-environment steps) of ``env_id`` and of CartPole-v1 at ``num_envs``.
+
+    ``n_steps`` > 1250 includes one autoreset of every car (1024 new roads); the step-only figure starts after
+    the reset and stays inside one episode."""
+    cart = gym.make_vec("CartPole-v1", num_envs=num_envs, vectorization_mode="vector_entry_point")
+    car = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", control=control)
+    rng = np.random.default_rng(0)
+    cart_a = rng.integers(0, 2, num_envs)
+    car_a = (
+        np.zeros(num_envs, dtype=np.int64)
+        if control == "passive"
+        else rng.uniform(-1, 1, car.action_space.shape).astype(np.float32)
+    )
+    inside = min(n_steps, 1000)
+    cart_r, car_r, car_step = [], [], []
+    for r in range(repeat):
+        cart_r.append(_vector_rate(cart, cart_a, n_steps, r))
+        car_r.append(_vector_rate(car, car_a, n_steps, r))
+        car_step.append(_vector_rate(car, car_a, inside, r, warmup=5))
+    cart.close()
+    car.close()
+    best_cart = max(cart_r)
+    return {
+        "vec_env_steps_per_s": max(car_r),
+        "vec_env_step_only_steps_per_s": max(car_step),
+        "cartpole_vec_steps_per_s": best_cart,
+        "vec_vs_cartpole_vec": max(car_r) / best_cart,
+        "vec_step_only_vs_cartpole_vec": max(car_step) / best_cart,
+    }
+
+
+def run(quick: bool = False) -> dict[str, float]:
+    """All figures as one flat dict (the keys above; the controlled modes' suffixed by their mode)."""
+    steps, vec_steps, repeat = (10_000, 300, 2) if quick else (50_000, 1300, 3)
+    out: dict[str, float] = {}
+    out.update(bench_env_vs_cartpole(steps, repeat))
+    out.update(bench_vec_vs_cartpole_vec(1024, vec_steps, repeat))
+    for control in ("semi_active", "active"):
+        single = bench_env_vs_cartpole(steps // 5, repeat, control=control)
+        vec = bench_vec_vs_cartpole_vec(1024, vec_steps // 3, repeat, control=control)
+        out[f"env_steps_per_s_{control}"] = single["env_steps_per_s"]
+        out[f"env_vs_cartpole_{control}"] = single["env_vs_cartpole"]
+        out[f"vec_env_steps_per_s_{control}"] = vec["vec_env_steps_per_s"]
+        out[f"vec_vs_cartpole_vec_{control}"] = vec["vec_vs_cartpole_vec"]
+    return out
+
+
+if __name__ == "__main__":
+    for key, value in run(quick="--quick" in sys.argv).items():
+        print(f"{key}: {value:.4g}")

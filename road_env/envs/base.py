@@ -1,0 +1,259 @@
+"""Shared thin base of the road_env environments: reset draws an episode, step advances the discrete plant.
+
+The physics lives in :mod:`road_env.vehicle` (model, exact discretisation) and the road in
+:mod:`road_env.road`; :class:`~road_env.envs.plant.Plant` arranges both for stepping. Everything random is
+drawn in :meth:`RoadEnv.reset` from ``self.np_random`` (class, speed, road, sensor noise for every sample), so
+:meth:`RoadEnv.step` only indexes precomputed road contributions:
+
+* passive mode: the action cannot change anything, so ``reset`` simulates the whole episode at once (the batch
+  simulation's recursion, as a prefix scan) and ``step`` returns its samples;
+* active mode: ``step`` is one small matrix-vector product ``[x; y] = Mx x + Mf f + G[k]`` with the road term
+  ``G`` precomputed in ``reset``;
+* semi-active mode: four sub-steps ``x ← x P + e_j`` with the held-force solve folded into ``P`` (see
+  :mod:`road_env.envs.plant`), then the outputs.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.error import DependencyNotInstalled
+
+from road_env.envs.config import EnvConfig
+from road_env.envs.plant import Episode, Plant, mm
+
+__all__ = ["RoadEnv"]
+
+#: ``"human"`` rendering is offered only where pygame is installed (``pip install road-env[render]``), so that
+#: Gymnasium's ``check_env``, which tries every listed mode, passes without it.
+HAS_PYGAME = importlib.util.find_spec("pygame") is not None
+PYGAME_HINT = (
+    'render_mode="human" needs pygame: run `pip install road-env[render]` ("rgb_array" needs nothing extra)'
+)
+
+#: Action types that take the passive fast path when equal to 0 (anything else goes through a full check).
+_ZERO_TYPES = frozenset({int, np.int64, np.int32, np.intp, np.uint8, np.int8, np.int16, np.uint64, np.uint32})
+
+
+class RoadEnv(gym.Env[np.ndarray, Any]):
+    """A car at constant speed over a random ISO 8608 road (see the concrete environments for the docs).
+
+    Subclasses fix :attr:`MODEL`; with ``MODEL = None`` the ``model`` keyword chooses it (the family id).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array", "human"] if HAS_PYGAME else ["rgb_array"],
+        "render_fps": 100,
+    }
+    MODEL: ClassVar[str | None] = None
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if self.MODEL is not None:
+            if kwargs.get("model", self.MODEL) != self.MODEL:
+                raise ValueError(
+                    f"{type(self).__name__} is the {self.MODEL} car; got model={kwargs['model']!r} (use "
+                    "road_env/QuarterToFullCar-v0 with model='quarter'|'half'|'full' to choose the model)"
+                )
+            kwargs["model"] = self.MODEL
+        self.config = EnvConfig.from_kwargs(render_mode=render_mode, **kwargs)
+        if render_mode == "human" and not HAS_PYGAME:
+            raise DependencyNotInstalled(PYGAME_HINT)
+        self.plant = Plant(self.config)
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
+        self.observation_space = self.plant.observation_space
+        self.action_space = self.plant.action_space
+
+        p = self.plant
+        self._passive = p.control == "passive"
+        self._semi = p.control == "semi_active"
+        self._n_steps = p.n_steps
+        self._dt = p.dt
+        self._nx = p.n_x
+        self._obs_end = p.n_x + p.n_obs
+        self._act_shape = (p.n_c,)
+        self._terms = p.reward_terms
+        self._W = p.W
+        self._n_obs = p.n_obs
+        self._sub_m = p.sub_m
+        self._Mx, self._Mf, self._Dv, self._C, self._Df = p.Mx, p.Mf, p.Dv, p.C, p.Df
+        self._c0, self._c1, self._fmax = p.semi_c0, p.semi_c1, p.max_force
+        self._lo, self._hi = p.obs_low, p.obs_high
+        self._episode: Episode | None = None
+        self._k = -1
+        self._renderer: Any = None
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: draw class, speed, road and noise from ``self.np_random``; the car starts at
+        static equilibrium on the road under its wheels. ``options``: ``road_class`` and/or ``speed_kmh`` for
+        this episode (other keys raise ``ValueError``)."""
+        super().reset(seed=seed)
+        p = self.plant
+        ep = p.sample_episode(self.np_random, options)
+        self._episode = ep
+        self._q = ep.q
+        self._speed = ep.speed
+        self._class = ep.road_class
+        x0 = p.initial_state(ep.q[0])
+        if self._passive:
+            X, Y = p.passive_rollout(ep)
+            obs = (Y[:, : p.n_obs] + ep.offset).astype(np.float32)
+            self._obs_table = p.clip_obs(obs)
+            cost = p.reward(Y[:, p.reward_slice])
+            self._rewards = (-cost[:, -1]).tolist()
+            self._term_rows = cost[:, :-1].tolist()
+            self._X = X
+            self._x = X[0]
+            obs0 = self._obs_table[0].copy()
+        else:
+            q = ep.q
+            if self._semi:  # road terms of the sub-steps, and of the outputs at the end of each step
+                self._drive = np.ascontiguousarray(p.sub_drive(q[:-1], q[1:]).swapaxes(0, 1))
+                G = mm(q[1:], p.Dq.T) + mm(np.diff(q, axis=0) / p.dt, p.Dqd.T)
+                G[:, : p.n_obs] += ep.offset[1:]
+            else:
+                G = mm(q[:-1], p.Mq0.T) + mm(q[1:], p.Mq1.T)
+                G[:, p.n_x : self._obs_end] += ep.offset[1:]
+            self._G = G
+            self._x = x0
+            y0 = p.reset_outputs(ep, x0)
+            obs0 = p.clip_obs((y0[: p.n_obs] + ep.offset[0]).astype(np.float32))
+        self._k = 0
+        info = {
+            "road": ep.q[0].copy(),
+            "time": 0.0,
+            "distance": 0.0,
+            "speed": ep.speed,
+            "road_class": ep.road_class,
+            "state": x0.copy(),
+        }
+        if self.render_mode == "human":
+            self.render()
+        return obs0, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Advance one step ``dt``; see the class docstring of the concrete environment for the spaces."""
+        k = self._k
+        if not 0 <= k < self._n_steps:
+            raise RuntimeError(
+                "step() called before reset() or after the episode ended (truncated); call reset() first"
+            )
+        if self._passive:
+            if action.__class__ not in _ZERO_TYPES or action != 0:
+                self._check_passive_action(action)
+            k += 1
+            self._k = k
+            x = self._X[k]
+            self._x = x
+            obs = self._obs_table[k].copy()
+            reward = self._rewards[k]
+            terms = self._term_rows[k]
+        else:
+            a = np.asarray(action, dtype=np.float64)
+            if a.shape != self._act_shape:
+                self._bad_action_shape(action, a)
+            n2 = a @ a
+            if n2 != n2:
+                raise ValueError(f"action contains NaN: {action!r}")
+            a = np.minimum(np.maximum(a, -1.0), 1.0)  # out-of-range actions act as the bound
+            x = self._x
+            if self._semi:
+                dc = self._c1 * a - self._c0  # c_cmd − c_passive
+                P, Gf = self.plant.semi_fold(dc)
+                d = self._drive[k]
+                e = d[:, : self._nx] + d[:, self._nx :] @ Gf
+                for j in range(self._sub_m):
+                    x = x @ P + e[j]
+                y = self._C @ x - self._Df @ (dc * (self._Dv @ x)) + self._G[k]
+            else:
+                z = self._Mx @ x + self._Mf @ (self._fmax * a) + self._G[k]
+                x = z[: self._nx]
+                y = z[self._nx :]
+            k += 1
+            self._k = k
+            self._x = x
+            obs = y[: self._n_obs].astype(np.float32)
+            np.minimum(np.maximum(obs, self._lo, out=obs), self._hi, out=obs)
+            cost = ((y[self._n_obs :] ** 2) @ self._W).tolist()
+            reward = -cost.pop()
+            terms = cost
+        t = k * self._dt
+        info = {
+            "road": self._q[k].copy(),
+            "time": t,
+            "distance": self._speed * t,
+            "speed": self._speed,
+            "road_class": self._class,
+            "state": x.copy(),
+            "reward_terms": dict(zip(self._terms, terms, strict=True)),
+        }
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, False, k == self._n_steps, info
+
+    def render(self) -> np.ndarray | None:
+        """``"rgb_array"``: a (H, W, 3) uint8 side view; ``"human"``: draws it in a pygame window."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render method without specifying any render mode. "
+                "You can specify the render_mode at initialization, "
+                f'e.g. gym.make("{self.spec.id if self.spec else "road_env/FullCar-v0"}", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if self._episode is None:
+            raise RuntimeError("render() needs an episode: call reset() first")
+        from road_env.envs.rendering import RoadRenderer
+
+        if self._renderer is None:
+            self._renderer = RoadRenderer(self.plant.model, fps=self.metadata["render_fps"])
+        ep = self._episode
+        frame = self._renderer.draw(self._x, ep, self._k * self._dt, self._n_steps * self._dt)
+        if self.render_mode == "human":
+            self._renderer.show(frame)
+            return None
+        return frame
+
+    def close(self) -> None:
+        """Close the render window, if any (safe to call more than once)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+    # ------------------------------------------------------------------ helpers
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # windows and surfaces do not pickle; a new one opens on the next render()
+        return state
+
+    def _check_passive_action(self, action: Any) -> None:
+        a = np.asarray(action)
+        if a.shape != ():
+            raise ValueError(
+                "passive mode takes the single do-nothing action 0 of Discrete(1) (a scalar), got shape "
+                f"{a.shape}: "
+                f"{action!r}"
+            )
+        if not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.bool_)) or a != 0:
+            raise ValueError(
+                f"passive mode takes the single do-nothing action 0 of Discrete(1), got {action!r}"
+            )
+
+    def _bad_action_shape(self, action: Any, a: np.ndarray) -> None:
+        raise ValueError(
+            f"{self.config.control} action must have shape {self._act_shape} (one value in [-1, 1] per "
+            "corner "
+            f"{self.plant.model.corner_names}), got shape {a.shape}: {action!r}"
+        )
+
+    @property
+    def episode(self) -> Episode | None:
+        """The current episode (road under the wheels, speed, class, noise); None before the first reset."""
+        return self._episode

@@ -1,0 +1,256 @@
+"""Validated, frozen settings of a road_env environment (:class:`EnvConfig`) and the constants they refer to.
+
+Every environment keyword (DESIGN §6) lands in one frozen dataclass. Construction normalises and checks every
+field and raises ``ValueError`` naming the offending value and the valid choices;
+:meth:`EnvConfig.from_kwargs` additionally rejects unknown keys, listing the valid ones. The single and the
+vector environments build their plant from the same :class:`EnvConfig`, so they cannot disagree about a
+setting.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from numbers import Real
+from typing import Any
+
+from road_env.envs.registration import DEFAULT_DT, DEFAULT_DURATION_S
+from road_env.road import ISO_CLASSES, gd_n0
+from road_env.vehicle import MODEL_NAMES, FullCarParams, HalfCarParams, QuarterCarParams, available_channels
+
+__all__ = [
+    "ACTIVE_MAX_FORCE",
+    "CONTROL_MODES",
+    "DEFAULT_REWARD_WEIGHTS",
+    "DEFAULT_SENSORS",
+    "MAX_SPEED_KMH",
+    "RENDER_MODES",
+    "REWARD_TERMS",
+    "SEMI_ACTIVE_DAMPING",
+    "SEMI_ACTIVE_SUBSTEP",
+    "TRAVEL_REF",
+    "EnvConfig",
+    "dampers_per_corner",
+    "valid_sensors",
+]
+
+#: Control modes: paper dampers only; one damping rate per corner; one actuator force per corner.
+CONTROL_MODES: tuple[str, ...] = ("passive", "semi_active", "active")
+#: Render modes (``"human"`` needs pygame: ``pip install road-env[render]``).
+RENDER_MODES: tuple[str, ...] = ("rgb_array", "human")
+#: Semi-active damping range of one damper [N·s/m]; action −1 → 500, +1 → 6000, linear in between.
+SEMI_ACTIVE_DAMPING: tuple[float, float] = (500.0, 6000.0)
+#: Largest semi-active sub-step [s]: a step dt is split into ceil(dt / 0.0025) sub-steps (4 at dt = 0.01 s).
+SEMI_ACTIVE_SUBSTEP: float = 0.0025
+#: Largest force of one active actuator [N]; action ±1 → ±3000 N.
+ACTIVE_MAX_FORCE: float = 3000.0
+#: Highest accepted speed [km/h] (a road car; it also bounds the ``speed`` channel's observation range).
+MAX_SPEED_KMH: float = 250.0
+#: Suspension-travel reference of the reward [m] (a typical rattle space).
+TRAVEL_REF: float = 0.1
+#: The paper's sensors (heave and pitch acceleration); body acceleration for the quarter car.
+DEFAULT_SENSORS: dict[str, tuple[str, ...]] = {
+    "full": ("heave_acc", "pitch_acc"),
+    "half": ("heave_acc", "pitch_acc"),
+    "quarter": ("heave_acc",),
+}
+#: Reward terms per model (see the environments' ``## Rewards`` section).
+REWARD_TERMS: dict[str, tuple[str, ...]] = {
+    "full": ("heave_acc", "pitch_acc", "roll_acc", "tire_load", "susp_travel"),
+    "half": ("heave_acc", "pitch_acc", "tire_load", "susp_travel"),
+    "quarter": ("heave_acc", "tire_load", "susp_travel"),
+}
+
+#: Default reward weights. Comfort: heave acceleration, and pitch / roll acceleration weighted by the squared
+#: ISO 2631-1 rotational multiplying factors for a seated person (pitch 0.40 m/rad, roll 0.63 m/rad); road
+#: holding: (dynamic / static tire load)² ×10 (a 10 % RMS load variation costs like 0.32 m/s² RMS heave);
+#: travel: (deflection / 0.1 m)², negligible unless the suspension approaches its rattle space.
+DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
+    "heave_acc": 1.0,
+    "pitch_acc": 0.40**2,
+    "roll_acc": 0.63**2,
+    "tire_load": 10.0,
+    "susp_travel": 1.0,
+}
+
+_PARAMS = {"full": FullCarParams, "half": HalfCarParams, "quarter": QuarterCarParams}
+
+
+def dampers_per_corner(model: str) -> int:
+    """Physical dampers (and actuators) behind one model corner: the half car lumps an axle's two into one."""
+    return 2 if model == "half" else 1
+
+
+def valid_sensors(model: str) -> tuple[str, ...]:
+    """Sensor channel names of ``model``: the vehicle channels plus ``"speed"`` [m/s]."""
+    return ("speed", *available_channels(model))
+
+
+def _number(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ValueError(f"{name} must be a real number [{unit}], got {value!r}")
+    return float(value)
+
+
+def _positive(name: str, value: Any, unit: str) -> float:
+    v = _number(name, value, unit)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be finite and > 0 [{unit}], got {value!r}")
+    return v
+
+
+def _speed_range(value: Any) -> tuple[float, float]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Real, Sequence)) or isinstance(value, bool):
+        raise ValueError(f"speed_kmh must be a speed or a (low, high) range [km/h], got {value!r}")
+    pair = (value, value) if isinstance(value, Real) else tuple(value)
+    if len(pair) != 2:
+        raise ValueError(f"speed_kmh range must be (low, high) [km/h], got {value!r} ({len(pair)} values)")
+    low, high = (_positive("speed_kmh", v, "km/h") for v in pair)
+    if low > high:
+        raise ValueError(f"speed_kmh range is inverted: low = {low!r} > high = {high!r} [km/h]")
+    if high > MAX_SPEED_KMH:
+        raise ValueError(f"speed_kmh must be <= {MAX_SPEED_KMH} km/h, got {value!r}")
+    return low, high
+
+
+def _road_classes(value: Any) -> tuple[str, ...]:
+    classes = (value,) if isinstance(value, str) else value
+    if not isinstance(classes, Sequence) or isinstance(classes, bytes) or len(classes) == 0:
+        raise ValueError(f"road_class must be a class or a non-empty tuple of classes from {ISO_CLASSES}, "
+                         f"got {value!r}")  # fmt: skip
+    for c in classes:
+        gd_n0(c)  # raises naming the class and listing the valid ones
+    return tuple(classes)
+
+
+def _vehicle(model: str, value: Any) -> FullCarParams | HalfCarParams | QuarterCarParams | None:
+    if value is None:
+        return None
+    if isinstance(value, Mapping):
+        return _PARAMS[model].from_dict(value)
+    ok = (FullCarParams,) if model == "full" else (_PARAMS[model], FullCarParams)
+    if not isinstance(value, ok):
+        names = " or ".join(t.__name__ for t in ok)
+        raise ValueError(f"vehicle for the {model} car must be {names} (or a dict of its fields), "
+                         f"got {type(value).__name__}")  # fmt: skip
+    return value
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings of one environment (see the environments' ``## Arguments``); SI units except ``speed_kmh``.
+
+    Attributes
+    ----------
+    model: ``"full"`` (7-DOF), ``"half"`` (pitch plane) or ``"quarter"``.
+    road_class: ISO 8608 classes; one is drawn uniformly per episode (a single class is a 1-tuple).
+    speed_kmh: ``(low, high)`` [km/h], 0 < low <= high <= 250; drawn uniformly per episode (fixed if equal).
+    dt: time step [s], > 0. duration_s: episode length [s], > 0; an episode has round(duration_s/dt) steps.
+    sensors: observed channels in order (``None`` → the model's :data:`DEFAULT_SENSORS`).
+    sensor_noise: white Gaussian noise std as a fraction (>= 0) of each clean channel's stationary RMS.
+    control: one of :data:`CONTROL_MODES`.
+    vehicle: parameter set (``None`` → the paper's car); half/quarter also accept a :class:`FullCarParams`.
+    reward_weights: weight per reward term (missing terms keep :data:`DEFAULT_REWARD_WEIGHTS`).
+    render_mode: ``None`` or one of :data:`RENDER_MODES`.
+    """
+
+    model: str = "full"
+    road_class: str | tuple[str, ...] = ("B",)
+    speed_kmh: float | tuple[float, float] = (60.0, 60.0)
+    dt: float = DEFAULT_DT
+    duration_s: float = DEFAULT_DURATION_S
+    sensors: tuple[str, ...] | None = None
+    sensor_noise: float = 0.0
+    control: str = "passive"
+    vehicle: FullCarParams | HalfCarParams | QuarterCarParams | Mapping[str, float] | None = None
+    reward_weights: Mapping[str, float] | tuple[tuple[str, float], ...] | None = None
+    render_mode: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.model not in MODEL_NAMES:
+            raise ValueError(f"unknown model {self.model!r}; valid models: {MODEL_NAMES}")
+        model = self.model
+        set_ = object.__setattr__
+        set_(self, "road_class", _road_classes(self.road_class))
+        set_(self, "speed_kmh", _speed_range(self.speed_kmh))
+        set_(self, "dt", _positive("dt", self.dt, "s"))
+        set_(self, "duration_s", _positive("duration_s", self.duration_s, "s"))
+        if round(self.duration_s / self.dt) < 1:
+            raise ValueError(
+                f"duration_s = {self.duration_s!r} s is shorter than one step dt = {self.dt!r} s"
+            )
+
+        valid = valid_sensors(model)
+        sensors = DEFAULT_SENSORS[model] if self.sensors is None else self.sensors
+        if isinstance(sensors, str):
+            sensors = (sensors,)
+        sensors = tuple(sensors)
+        bad = [c for c in sensors if c not in valid]
+        if bad:
+            raise ValueError(
+                f"unknown sensor channel(s) {bad} for the {model} car; valid channels: {list(valid)}"
+            )
+        if not sensors:
+            raise ValueError(f"sensors must name at least one channel; valid channels: {list(valid)}")
+        if len(set(sensors)) != len(sensors):
+            raise ValueError(f"sensors must not repeat a channel, got {list(sensors)}")
+        set_(self, "sensors", sensors)
+
+        noise = _number("sensor_noise", self.sensor_noise, "fraction of channel RMS")
+        if not (math.isfinite(noise) and noise >= 0):
+            raise ValueError(
+                f"sensor_noise must be a finite fraction >= 0 of each channel's RMS, got {noise!r}"
+            )
+        set_(self, "sensor_noise", noise)
+
+        if self.control not in CONTROL_MODES:
+            raise ValueError(f"unknown control mode {self.control!r}; valid modes: {CONTROL_MODES}")
+        set_(self, "vehicle", _vehicle(model, self.vehicle))
+
+        terms = REWARD_TERMS[model]
+        given = dict(self.reward_weights or {})
+        unknown = sorted(set(given) - set(terms))
+        if unknown:
+            raise ValueError(
+                f"unknown reward term(s) {unknown} for the {model} car; valid terms: {list(terms)}"
+            )
+        weights = tuple(
+            (t, _number(f"reward_weights[{t!r}]", given.get(t, DEFAULT_REWARD_WEIGHTS[t]), "1"))
+            for t in terms
+        )
+        if not all(math.isfinite(w) and w >= 0 for _, w in weights):
+            raise ValueError(f"reward weights must be finite and >= 0, got {dict(weights)}")
+        set_(self, "reward_weights", weights)
+
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {self.render_mode!r}; valid modes: None, {RENDER_MODES}")
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """The valid keyword names."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
+        """Build from environment keywords; unknown keys raise ``ValueError`` listing the valid ones."""
+        unknown = sorted(set(kwargs) - set(cls.keys()))
+        if unknown:
+            raise ValueError(f"unknown environment keyword(s) {unknown}; valid keywords: {list(cls.keys())}")
+        return cls(**kwargs)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps per episode, ``round(duration_s / dt)`` (the registered ``max_episode_steps``: defaults)."""
+        return round(self.duration_s / self.dt)
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        """``speed_kmh`` in m/s."""
+        low, high = self.speed_kmh  # type: ignore[misc]
+        return low / 3.6, high / 3.6
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """Reward weight per term."""
+        return dict(self.reward_weights)  # type: ignore[arg-type]

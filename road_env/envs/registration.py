@@ -1,0 +1,44 @@
+"""Registration of the road_env ids with Gymnasium (done on ``import road_env``)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+__all__ = ["DEFAULT_DT", "DEFAULT_DURATION_S", "ENV_IDS", "register_envs"]
+
+#: Default step [s] and episode length [s] (the :class:`~road_env.envs.config.EnvConfig` defaults; kept here
+#: so that registering the ids on ``import road_env`` imports nothing heavy).
+DEFAULT_DT: float = 0.01
+DEFAULT_DURATION_S: float = 12.5
+
+#: Registered id → (single-env entry point, native vector entry point).
+ENV_IDS: dict[str, tuple[str, str]] = {
+    "road_env/FullCar-v0": ("road_env.envs.full_car:FullCarEnv", "road_env.envs.vector:FullCarVectorEnv"),
+    "road_env/HalfCar-v0": ("road_env.envs.half_car:HalfCarEnv", "road_env.envs.vector:HalfCarVectorEnv"),
+    "road_env/QuarterCar-v0": (
+        "road_env.envs.quarter_car:QuarterCarEnv",
+        "road_env.envs.vector:QuarterCarVectorEnv",
+    ),
+    "road_env/QuarterToFullCar-v0": (
+        "road_env.envs.family:QuarterToFullCarEnv",
+        "road_env.envs.vector:QuarterToFullCarVectorEnv",
+    ),
+}
+
+
+def register_envs() -> None:
+    """Register every id in :data:`ENV_IDS` (idempotent: ids already registered are left alone).
+
+    ``max_episode_steps`` is ``round(duration_s / dt)`` for the default settings (12.5 s / 0.01 s = 1250); the
+    environments also truncate themselves after ``round(duration_s / dt)`` steps for any other setting.
+    """
+    max_steps = round(DEFAULT_DURATION_S / DEFAULT_DT)
+    for env_id, (entry, vector_entry) in ENV_IDS.items():
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point=entry,
+            vector_entry_point=vector_entry,
+            max_episode_steps=max_steps,
+        )

@@ -1,0 +1,377 @@
+"""Native vector environments: ``num_envs`` cars stepped together as one batched NumPy state.
+
+``gymnasium.make_vec(id, num_envs=n)`` uses these (the ids' ``vector_entry_point``). Each sub-environment
+keeps its own ``np.random.Generator``, seeded exactly like a single environment's ``np_random``
+(``reset(seed=s)`` seeds sub-environment i with ``s + i``; a list gives one seed each) and drawing its
+episodes in the same order, so sub-environment i reproduces the single environment reset with the same seed —
+roads, speeds, classes and noise; the trajectories agree to floating-point rounding (the batched product sums
+in another order). The roads of sub-environments that reset together at one speed come from one batched call
+of the road sampler (see :meth:`road_env.envs.plant.Plant.sample_episodes`), still from their own generators.
+
+Autoreset is Gymnasium's next-step mode (``metadata["autoreset_mode"] = AutoresetMode.NEXT_STEP``): the step
+after a sub-environment truncates resets it, ignoring its action, and returns the new episode's first
+observation with reward 0 and ``terminated = truncated = False``. ``reset(options={"reset_mask": mask})``
+resets only the masked sub-environments.
+
+``info`` holds one array per key over the sub-environments (``"road"`` (n, n_c), ``"time"``, ``"distance"``,
+``"speed"``, ``"road_class"`` (object), ``"state"`` (n, n_x), and on steps ``"reward_terms"`` — a dict of
+arrays), each with Gymnasium's boolean ``"_<key>"`` mask of the sub-environments that report it
+(``reward_terms`` is absent for the sub-environments that were just reset).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from road_env.envs.config import EnvConfig
+from road_env.envs.plant import Episode, Plant, mm
+
+__all__ = [
+    "FullCarVectorEnv",
+    "HalfCarVectorEnv",
+    "QuarterCarVectorEnv",
+    "QuarterToFullCarVectorEnv",
+    "RoadVectorEnv",
+]
+
+
+class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """``num_envs`` independent cars (same settings, own roads) as one batched environment.
+
+    Keywords are the single environments' (see :class:`road_env.envs.FullCarEnv`) plus ``num_envs`` and
+    ``max_episode_steps`` (episodes truncate after ``min(max_episode_steps, round(duration_s / dt))`` steps,
+    exactly like a single environment under ``gymnasium.make``'s ``TimeLimit``). ``render_mode="rgb_array"``
+    renders every sub-environment.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 100,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+    MODEL: ClassVar[str | None] = None
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if self.MODEL is not None:
+            if kwargs.get("model", self.MODEL) != self.MODEL:
+                raise ValueError(
+                    f"{type(self).__name__} is the {self.MODEL} car; got model={kwargs['model']!r}"
+                )
+            kwargs["model"] = self.MODEL
+        if render_mode == "human":
+            raise ValueError(
+                "the vector environments render as 'rgb_array' only (one frame per sub-environment)"
+            )
+        self.config = EnvConfig.from_kwargs(render_mode=render_mode, **kwargs)
+        self.plant = p = Plant(self.config)
+        self.render_mode = render_mode
+        self.num_envs = n = int(num_envs)
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
+        self.single_observation_space = p.observation_space
+        self.observation_space = batch_space(p.observation_space, n)
+        self.single_action_space = p.action_space
+        self.action_space = batch_space(p.action_space, n)
+
+        T = p.n_steps
+        if max_episode_steps is None:
+            self.horizon = T
+        else:
+            if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)):
+                raise ValueError(
+                    f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}"
+                )
+            if max_episode_steps < 1:
+                raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
+            if max_episode_steps < T:
+                warnings.warn(
+                    f"max_episode_steps={max_episode_steps} cuts episodes before duration_s/dt = {T} steps; "
+                    "pass "
+                    f"max_episode_steps={T} to keep the whole duration",
+                    stacklevel=2,
+                )
+            self.horizon = min(T, int(max_episode_steps))
+
+        self._passive = p.control == "passive"
+        self._semi = p.control == "semi_active"
+        nx, nc, no = p.n_x, p.n_c, p.n_obs
+        self._nx, self._nc, self._no = nx, nc, no
+        self._X = np.zeros((n, nx))  # state of every sub-environment
+        self._MxT, self._Mq0T, self._Mq1T, self._MfT = p.Mx.T, p.Mq0.T, p.Mq1.T, p.Mf.T
+        self._DvT = p.Dv.T
+        # Time-major episode data, so that a step's slice is contiguous: road (T+1, n, n_c), observation
+        # offset (noise, speed) (T+1, n, n_obs). While every sub-environment is at the same step k (the usual
+        # case: episodes have equal lengths) a step reads plain slices; otherwise it gathers per
+        # sub-environment.
+        self._Q = np.zeros((T + 1, n, nc))
+        self._O = np.zeros((T + 1, n, no))
+        self._Qf = self._Q.reshape((T + 1) * n, nc)
+        self._Of = self._O.reshape((T + 1) * n, no)
+        self._cols = np.arange(n)
+        self._k = np.zeros(n, dtype=np.int64)
+        self._k_common: int | None = 0  # the common step index, or None when sub-environments differ
+        self._speed = np.zeros(n)
+        self._class = np.full(n, p.config.road_class[0], dtype=object)  # type: ignore[index]
+        self._obs = np.zeros((n, no), dtype=np.float32)
+        self._prev_done = np.zeros(n, dtype=bool)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._episodes: list[Episode | None] = [None] * n
+        self._started = False
+        self._renderer: Any = None
+
+    # ------------------------------------------------------------------ episodes
+    def _start(self, idx: np.ndarray, options: dict[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
+        """Draw new episodes for sub-environments ``idx``; returns their initial states and observations."""
+        p = self.plant
+        for i in idx:
+            if self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(None)
+        episodes = p.sample_episodes([self._rngs[i] for i in idx], options)  # type: ignore[misc]
+        for i, ep in zip(idx, episodes, strict=True):
+            self._speed[i] = ep.speed
+            self._class[i] = ep.road_class
+            self._episodes[i] = ep if self.render_mode is not None else None
+        self._Q[:, idx] = np.stack([ep.q for ep in episodes], axis=1)  # one strided write each
+        self._O[:, idx] = np.stack([ep.offset for ep in episodes], axis=1)
+        q0, q1 = self._Q[0, idx], self._Q[1, idx]
+        x0 = p.initial_state(q0)
+        y0 = p.outputs(x0, q0, (q1 - q0) / p.dt)
+        obs0 = p.clip_obs((y0[:, : self._no] + self._O[0, idx]).astype(np.float32))
+        self._X[idx] = x0
+        self._k[idx] = 0
+        return x0, obs0
+
+    def _sync(self) -> None:
+        """Recompute whether every sub-environment is at the same step."""
+        k = self._k
+        self._k_common = int(k[0]) if (k == k[0]).all() else None
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all (or ``options["reset_mask"]``) sub-environments; ``seed``: None, an int (sub-environment
+        i gets ``seed + i``) or one seed per sub-environment. Other options as for the single environment."""
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(
+                    f"seed must be None, an int or {n} seeds (one per sub-environment), got {seed!r}"
+                )
+        opts = dict(options) if options is not None else None
+        mask = np.ones(n, dtype=bool)
+        if opts is not None and "reset_mask" in opts:
+            mask = opts.pop("reset_mask")
+            if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},), got {mask!r}")
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must select at least one sub-environment")
+            mask = mask.copy()
+        if not self._started and not mask.all():
+            raise ValueError("the first reset must reset every sub-environment (no reset_mask)")
+        self.plant.parse_options(opts)  # validate before any random draw
+        idx = np.flatnonzero(mask)
+        for i in idx:
+            if seeds[i] is not None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+        _, obs0 = self._start(idx, opts)
+        self._prev_done[idx] = False
+        self._obs[idx] = obs0
+        self._sync()
+        self._started = True
+        info = self._info(mask, None, None)
+        return self._obs.copy(), info
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-environment (next-step autoreset for those that ended on the previous step)."""
+        if not self._started:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        p = self.plant
+        n, nc = self.num_envs, self._nc
+        if self._passive:
+            a = np.asarray(actions)
+            if a.shape != (n,) or a.any():
+                raise ValueError(
+                    f"passive mode takes the do-nothing action 0 for each of the {n} sub-environments "
+                    f"(shape ({n},)), got {actions!r}"
+                )
+        else:
+            a = np.asarray(actions, dtype=np.float64)
+            if a.shape != (n, nc):
+                raise ValueError(
+                    f"{p.control} actions must have shape ({n}, {nc}) (one value in [-1, 1] per "
+                    "sub-environment "
+                    f"and corner {p.model.corner_names}), got shape {a.shape}"
+                )
+            if np.isnan(a).any():
+                raise ValueError("actions contain NaN")
+            a = np.clip(a, -1.0, 1.0)  # out-of-range actions act as the bound
+
+        done = self._prev_done
+        reset_idx = np.flatnonzero(done)
+        if reset_idx.size:
+            x0, obs0 = self._start(reset_idx, None)
+            self._sync()
+
+        kc = self._k_common
+        if kc is not None:  # contiguous slices of the time-major episode data
+            q0, q1, off = self._Q[kc], self._Q[kc + 1], self._O[kc + 1]
+        else:
+            i0 = self._k * n + self._cols
+            q0, q1, off = self._Qf[i0], self._Qf[i0 + n], self._Of[i0 + n]
+        X = self._X
+        nx, no = self._nx, self._no
+        if self._semi:
+            dc = p.delta_damping(a)
+            X1 = p.semi_step(X, dc, p.sub_drive(q0, q1))
+            Y = p.outputs(X1, q1, (q1 - q0) / p.dt, -dc * mm(X1, self._DvT))
+        else:
+            Z = mm(X, self._MxT)
+            Z += mm(q0, self._Mq0T)
+            Z += mm(q1, self._Mq1T)
+            if not self._passive:
+                Z += mm(p.max_force * a, self._MfT)
+            X1 = np.ascontiguousarray(Z[:, :nx])
+            Y = Z[:, nx:]
+        obs = (Y[:, :no] + off).astype(np.float32)
+        p.clip_obs(obs)
+        cost = p.reward(Y[:, no:])
+        reward = -cost[:, -1]
+        k = self._k + 1
+        truncated = k >= self.horizon
+        terminated = np.zeros(n, dtype=bool)
+        road = q1.copy()
+        if reset_idx.size:
+            X1[reset_idx] = x0
+            obs[reset_idx] = obs0
+            reward[reset_idx] = 0.0
+            cost[reset_idx] = 0.0
+            truncated[reset_idx] = False
+            k[reset_idx] = 0
+            road[reset_idx] = self._Q[0, reset_idx]
+        self._X = X1
+        self._k = k
+        if kc is not None:
+            self._k_common = kc + 1 if not reset_idx.size else None
+        if self._k_common is None:
+            self._sync()
+        self._obs = obs
+        self._prev_done = truncated | terminated
+        info = self._info(~done, road, cost)
+        return obs.copy(), reward, terminated, truncated, info
+
+    def _info(self, mask: np.ndarray, road: np.ndarray | None, cost: np.ndarray | None) -> dict[str, Any]:
+        """Per-key arrays over the sub-environments (fresh arrays: nothing is shared with the environment).
+
+        On a step (``cost`` given) every sub-environment reports every key except ``reward_terms``, which only
+        those in ``mask`` (not just reset) report; on a reset, ``mask`` marks the sub-environments reset."""
+        n = self.num_envs
+        t = self._k * self.plant.dt
+        if road is None:
+            i0 = self._k * n + self._cols
+            road = self._Qf[i0]
+        info: dict[str, Any] = {
+            "road": road,
+            "time": t,
+            "distance": self._speed * t,
+            "speed": self._speed.copy(),
+            "road_class": self._class.copy(),
+            "state": self._X.copy(),
+        }
+        reports = np.ones(n, dtype=bool) if cost is not None else mask
+        for key in list(info):
+            info[f"_{key}"] = reports.copy()
+        if cost is not None:
+            terms: dict[str, np.ndarray] = {}
+            for j, name in enumerate(self.plant.reward_terms):
+                terms[name] = cost[:, j]  # views of this step's own cost array
+                terms[f"_{name}"] = mask.copy()
+            info["reward_terms"] = terms
+            info["_reward_terms"] = mask.copy()
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One (H, W, 3) uint8 frame per sub-environment (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            warnings.warn(
+                "You are calling render method without specifying any render mode; "
+                "pass render_mode='rgb_array'",
+                stacklevel=2,
+            )
+            return None
+        if not self._started:
+            raise RuntimeError("render() needs an episode: call reset() first")
+        from road_env.envs.rendering import RoadRenderer
+
+        if self._renderer is None:
+            self._renderer = RoadRenderer(self.plant.model, fps=self.metadata["render_fps"])
+        dt, T = self.plant.dt, self.plant.n_steps
+        frames = []
+        for i, ep in enumerate(self._episodes):
+            assert ep is not None
+            frames.append(self._renderer.draw(self._X[i], ep, self._k[i] * dt, T * dt))
+        return tuple(frames)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Release the renderer (nothing else to release)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class FullCarVectorEnv(RoadVectorEnv):
+    """Native vector version of :class:`road_env.envs.FullCarEnv` (``road_env/FullCar-v0``)."""
+
+    MODEL: ClassVar[str | None] = "full"
+
+
+class HalfCarVectorEnv(RoadVectorEnv):
+    """Native vector version of :class:`road_env.envs.HalfCarEnv` (``road_env/HalfCar-v0``)."""
+
+    MODEL: ClassVar[str | None] = "half"
+
+
+class QuarterCarVectorEnv(RoadVectorEnv):
+    """Native vector version of :class:`road_env.envs.QuarterCarEnv` (``road_env/QuarterCar-v0``)."""
+
+    MODEL: ClassVar[str | None] = "quarter"
+
+
+class QuarterToFullCarVectorEnv(RoadVectorEnv):
+    """Native vector version of :class:`road_env.envs.QuarterToFullCarEnv` (``model=`` keyword)."""
+
+    MODEL: ClassVar[str | None] = None
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        model: str = "full",
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(num_envs, max_episode_steps, render_mode, model=model, **kwargs)
