@@ -101,3 +101,29 @@ def test_bad_input_is_rejected(kwargs, match):
     kwargs = {"duration_s": 1.0, **kwargs}
     with pytest.raises(ValueError, match=match):
         simulate(**kwargs)
+
+
+def test_wheel_roads_follow_iso_psd_coherence_and_variance():
+    """The road actually driven in simulate() (synthesised at the wheel samples): ISO PSD per octave within
+    ±10 %, variance = PSD integral, left/right magnitude-squared coherence γ², at 60 km/h (dx = v·dt)."""
+    from scipy.signal import csd, welch
+
+    from road_env.road import coherence, estimate_psd, iso_psd
+    from road_env.road.iso8608 import psd_integral
+
+    res = simulate("full", n_records=96, duration_s=60.0, seed=21, road_class="C")
+    dx = res.speed[0] * res.dt
+    left = res.road[..., 0]
+    n, G = estimate_psd(left, dx, nperseg=1024)
+    for lo in (0.044, 0.088, 0.176, 0.352, 0.704, 1.408):  # octaves resolved by 1024-sample Hann segments
+        sel = (n >= lo) & (n < 2 * lo)
+        assert G[sel].mean() / iso_psd(n[sel], "C").mean() == pytest.approx(1.0, abs=0.10), lo
+    assert left.var() == pytest.approx(float(psd_integral(0.011, 2.83, 256e-6, 2.0)), rel=0.08)
+    kw = {"fs": 1 / dx, "nperseg": 1024, "axis": -1}
+    f, sxy = csd(res.road[..., 0], res.road[..., 1], **kw)  # spectra pooled over records, then the MSC
+    c = np.abs(sxy.mean(0)) ** 2 / (
+        welch(res.road[..., 0], **kw)[1].mean(0) * welch(res.road[..., 1], **kw)[1].mean(0)
+    )
+    for lo, hi in ((0.05, 0.1), (0.1, 0.2), (0.2, 0.4), (0.4, 0.8)):
+        sel = (f >= lo) & (f < hi)
+        assert c[sel].mean() == pytest.approx((coherence(f[sel], 1.22) ** 2).mean(), abs=0.05), (lo, hi)
