@@ -55,6 +55,8 @@ def format_table(rows: Iterable[dict[str, Any]], columns: list[str] | None = Non
     columns = columns or list(rows[0])
 
     def cell(v: Any) -> str:
+        if v is None:
+            return ""
         if isinstance(v, float):
             return f"{v:.4g}"
         return str(v)
