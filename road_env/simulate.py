@@ -23,7 +23,7 @@ import numpy as np
 import scipy.fft
 from threadpoolctl import threadpool_limits
 
-from road_env.road import DEFAULT_BAND, ISO_CLASSES, coherence, gd_n0, interp_uniform, validate_band
+from road_env.road import DEFAULT_BAND, ISO_CLASSES, coherence, gd_n0, validate_band
 from road_env.road.iso8608 import W, psd_integral
 from road_env.spectral import channel_rms
 from road_env.vehicle import (
@@ -48,21 +48,6 @@ DEFAULT_CHANNELS = {
 def n_tracks_of(model: SecondOrderModel) -> int:
     """Number of road tracks a model drives on (2 for the full car, else 1)."""
     return 2 if model.name == "full" else 1
-
-
-def road_inputs(
-    model: SecondOrderModel, elev: np.ndarray, start: float, dx: float, s_front: np.ndarray
-) -> np.ndarray:
-    """Road elevation under each corner [m] from a road on a distance grid, shape ``s_front.shape + (n_c,)``.
-
-    ``elev`` (..., n_tracks, N) is the road on a uniform grid starting at ``start`` [m] with spacing ``dx`` [m];
-    its leading dims broadcast with those of ``s_front`` (front-axle distances [m], e.g. (n_records, T)). Left
-    corners read track 0, right corners track 1; rear corners sit ``wheelbase`` behind the front axle.
-    """
-    s = np.asarray(s_front, float)[..., None] - model.wheelbase * model.is_rear  # (..., n_c)
-    track = model.is_right.astype(int)
-    e = np.take(elev, track, axis=-2)  # (..., n_c, N)
-    return interp_uniform(e[..., None, :, :], start, dx, s)
 
 
 def sample_wheel_roads(
@@ -333,7 +318,6 @@ __all__ = [
     "ISO_CLASSES",
     "SimulationResult",
     "initial_state",
-    "road_inputs",
     "sample_wheel_roads",
     "simulate",
 ]
