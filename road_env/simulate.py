@@ -26,6 +26,7 @@ from threadpoolctl import threadpool_limits
 from road_env.road import DEFAULT_BAND, ISO_CLASSES, coherence, gd_n0, validate_band
 from road_env.road.iso8608 import W, psd_integral
 from road_env.spectral import channel_rms
+from road_env.validation import positive
 from road_env.vehicle import (
     DiscreteStateSpace,
     FullCarParams,
@@ -201,13 +202,6 @@ def _per_record(value, n: int, name: str) -> list:
     return vals
 
 
-def _positive(name: str, value: float, unit: str) -> float:
-    v = float(value)
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a finite number > 0 [{unit}], got {value!r}")
-    return v
-
-
 def simulate(
     model: str = "full",
     *,
@@ -247,8 +241,8 @@ def simulate(
     n_records = int(n_records)
     if n_records < 1:
         raise ValueError(f"n_records must be an integer >= 1, got {n_records!r}")
-    duration_s = _positive("duration_s", duration_s, "s")
-    dt = _positive("dt", dt, "s")
+    duration_s = positive("duration_s", duration_s, "s")
+    dt = positive("dt", dt, "s")
     if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
         raise ValueError(f"sensor_noise must be a finite fraction >= 0, got {sensor_noise!r}")
     band = validate_band(band)
@@ -259,7 +253,7 @@ def simulate(
     classes = [str(c) for c in _per_record(road_class, n_records, "road_class")]
     gds = np.array([gd_n0(c) for c in classes])  # validates the class names
     speeds = np.array(
-        [_positive("speed_kmh", v, "km/h") for v in _per_record(speed_kmh, n_records, "speed_kmh")]
+        [positive("speed_kmh", v, "km/h") for v in _per_record(speed_kmh, n_records, "speed_kmh")]
     )
     speeds = speeds / 3.6
     rng = np.random.default_rng(seed)

@@ -17,6 +17,7 @@ from typing import Any
 
 from road_env.envs.registration import DEFAULT_DT, DEFAULT_DURATION_S
 from road_env.road import ISO_CLASSES, gd_n0
+from road_env.validation import positive, real_number
 from road_env.vehicle import MODEL_NAMES, FullCarParams, HalfCarParams, QuarterCarParams, available_channels
 
 __all__ = [
@@ -87,26 +88,13 @@ def valid_sensors(model: str) -> tuple[str, ...]:
     return ("speed", *available_channels(model))
 
 
-def _number(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise ValueError(f"{name} must be a real number [{unit}], got {value!r}")
-    return float(value)
-
-
-def _positive(name: str, value: Any, unit: str) -> float:
-    v = _number(name, value, unit)
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be finite and > 0 [{unit}], got {value!r}")
-    return v
-
-
 def _speed_range(value: Any) -> tuple[float, float]:
     if isinstance(value, (str, bytes)) or not isinstance(value, (Real, Sequence)) or isinstance(value, bool):
         raise ValueError(f"speed_kmh must be a speed or a (low, high) range [km/h], got {value!r}")
     pair = (value, value) if isinstance(value, Real) else tuple(value)
     if len(pair) != 2:
         raise ValueError(f"speed_kmh range must be (low, high) [km/h], got {value!r} ({len(pair)} values)")
-    low, high = (_positive("speed_kmh", v, "km/h") for v in pair)
+    low, high = (positive("speed_kmh", v, "km/h") for v in pair)
     if low > high:
         raise ValueError(f"speed_kmh range is inverted: low = {low!r} > high = {high!r} [km/h]")
     if high > MAX_SPEED_KMH:
@@ -174,8 +162,8 @@ class EnvConfig:
         set_ = object.__setattr__
         set_(self, "road_class", _road_classes(self.road_class))
         set_(self, "speed_kmh", _speed_range(self.speed_kmh))
-        set_(self, "dt", _positive("dt", self.dt, "s"))
-        set_(self, "duration_s", _positive("duration_s", self.duration_s, "s"))
+        set_(self, "dt", positive("dt", self.dt, "s"))
+        set_(self, "duration_s", positive("duration_s", self.duration_s, "s"))
         if round(self.duration_s / self.dt) < 1:
             raise ValueError(
                 f"duration_s = {self.duration_s!r} s is shorter than one step dt = {self.dt!r} s"
@@ -197,7 +185,7 @@ class EnvConfig:
             raise ValueError(f"sensors must not repeat a channel, got {list(sensors)}")
         set_(self, "sensors", sensors)
 
-        noise = _number("sensor_noise", self.sensor_noise, "fraction of channel RMS")
+        noise = real_number("sensor_noise", self.sensor_noise, "fraction of channel RMS")
         if not (math.isfinite(noise) and noise >= 0):
             raise ValueError(
                 f"sensor_noise must be a finite fraction >= 0 of each channel's RMS, got {noise!r}"
@@ -216,7 +204,7 @@ class EnvConfig:
                 f"unknown reward term(s) {unknown} for the {model} car; valid terms: {list(terms)}"
             )
         weights = tuple(
-            (t, _number(f"reward_weights[{t!r}]", given.get(t, DEFAULT_REWARD_WEIGHTS[t]), "1"))
+            (t, real_number(f"reward_weights[{t!r}]", given.get(t, DEFAULT_REWARD_WEIGHTS[t]), "1"))
             for t in terms
         )
         if not all(math.isfinite(w) and w >= 0 for _, w in weights):

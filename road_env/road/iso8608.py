@@ -12,12 +12,14 @@ each class ×4) and the class spans ×½ … ×2 of it (B: 32…128·10⁻⁶ m�
 from __future__ import annotations
 
 import math
-from numbers import Real
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import k1
+
+from road_env.validation import positive as check_positive
+from road_env.validation import real_number as _real
 
 __all__ = [
     "DEFAULT_BAND",
@@ -48,21 +50,6 @@ DEFAULT_BAND: tuple[float, float] = (0.011, 2.83)
 GD_N0_RANGE: tuple[float, float] = (0.0, 1.0)
 
 _CLASS_LIST = ", ".join(repr(c) for c in ISO_CLASSES)
-
-
-def _real(name: str, value: Any, unit: str) -> float:
-    """``value`` as a float; bools and non-numbers raise ``ValueError`` naming ``name`` and ``unit``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number [{unit}], got {value!r}")
-    return float(value)
-
-
-def check_positive(name: str, value: Any, unit: str) -> float:
-    """``value`` as a float if it is finite and > 0, else ``ValueError`` naming it, its unit and the range."""
-    v = _real(name, value, unit)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{name} must be finite and > 0 [{unit}], got {value!r}")
-    return v
 
 
 def gd_n0(road_class: str) -> float:

@@ -8,10 +8,11 @@ per corner. ``from_dict`` rejects unknown keys and lists the valid ones.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, TypeVar
+
+from road_env.validation import non_negative, positive
 
 FULL_CORNERS = ("LF", "RF", "LR", "RR")
 HALF_CORNERS = ("F", "R")
@@ -20,15 +21,7 @@ _P = TypeVar("_P", bound="_Params")
 
 
 def _check(cls_name: str, name: str, value: float, unit: str, *, allow_zero: bool) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{cls_name}.{name} must be a number [{unit}], got {value!r}") from None
-    bad = not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero)
-    if bad:
-        rng = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{cls_name}.{name} must be finite and {rng} [{unit}], got {value!r}")
-    return v
+    return (non_negative if allow_zero else positive)(f"{cls_name}.{name}", value, unit)
 
 
 class _Params:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from road_env.validation import positive
 from road_env.vehicle.models import MODEL_NAMES, SecondOrderModel
 
 _BODY_ACC = {"heave": "heave_acc", "roll": "roll_acc", "pitch": "pitch_acc"}
@@ -200,8 +201,7 @@ def discretize(ss: StateSpace, dt: float) -> DiscreteStateSpace:
     Its top row gives Φ = e^{A dt}, Γ0 = ∫₀^dt e^{As} ds and Γ1 = ∫₀^dt e^{As}(dt − s) ds, from which a road linear
     over the step (first-order hold) and a constant force (zero-order hold) enter exactly. ``dt`` [s] > 0.
     """
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a finite number > 0 [s], got {dt!r}")
+    dt = positive("dt", dt, "s")
     nx = ss.n_states
     big = np.zeros((3 * nx, 3 * nx))
     big[:nx, :nx] = ss.A

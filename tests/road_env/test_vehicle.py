@@ -259,7 +259,11 @@ def test_half_and_quarter_derive_from_full_car():
         (FullCarParams, {"k_tire": (1e5, 1e5, -1e5, 1e5)}, r"k_tire\[2\] must be finite and > 0 \[N/m\]"),
         (FullCarParams, {"c_susp": -5.0}, r"c_susp\[0\] must be finite and >= 0"),
         (HalfCarParams, {"a": 0}, r"HalfCarParams\.a must be finite and > 0 \[m\]"),
-        (QuarterCarParams, {"m_u": "heavy"}, r"QuarterCarParams\.m_u must be a number \[kg\], got 'heavy'"),
+        (
+            QuarterCarParams,
+            {"m_u": "heavy"},
+            r"QuarterCarParams\.m_u must be a real number \[kg\], got 'heavy'",
+        ),
     ],
 )
 def test_bad_parameters_raise_clear_errors(cls, kwargs, match):
@@ -276,7 +280,7 @@ def test_unknown_keys_and_models_are_rejected():
         build_model("bus")
     with pytest.raises(ValueError, match=r"corner must be one of"):
         FullCarParams().quarter_car("XX")
-    with pytest.raises(ValueError, match=r"dt must be a finite number > 0 \[s\], got 0"):
+    with pytest.raises(ValueError, match=r"dt must be finite and > 0 \[s\], got 0"):
         discretize(state_space(full_car()), 0)
     assert FullCarParams(c_susp=3000.0).c_susp == (3000.0,) * 4
     assert FullCarParams().replace(m=1000.0).m == 1000.0
