@@ -18,9 +18,12 @@ if TYPE_CHECKING:
     from .arx import ARXEstimator
     from .base import NotFittedError
     from .bp import BPEstimator
+    from .deploy import default_estimator
+    from .kalman import KalmanRoadEstimator
     from .narx import NARXEstimator
     from .scaling import MinMaxScaler
     from .training import AdamResult, LMResult, adam, levenberg_marquardt
+    from .window import WienerEstimator
 
 _LAZY = {
     "ARXEstimator": ".arx",
@@ -28,6 +31,9 @@ _LAZY = {
     "NARXEstimator": ".narx",
     "NotFittedError": ".base",
     "MinMaxScaler": ".scaling",
+    "WienerEstimator": ".window",
+    "KalmanRoadEstimator": ".kalman",
+    "default_estimator": ".deploy",
     "AdamResult": ".training",
     "LMResult": ".training",
     "adam": ".training",
@@ -38,11 +44,14 @@ __all__ = [
     "ARXEstimator",
     "AdamResult",
     "BPEstimator",
+    "KalmanRoadEstimator",
     "LMResult",
     "MinMaxScaler",
     "NARXEstimator",
     "NotFittedError",
+    "WienerEstimator",
     "adam",
+    "default_estimator",
     "levenberg_marquardt",
 ]
 

@@ -26,16 +26,21 @@ from road_env.vehicle import FullCarParams, HalfCarParams, QuarterCarParams, bui
 REFERENCE_CUTOFF_M = 30.0  # wavelength of the reference high-pass [m]
 
 
-def reference_power_gain(n: np.ndarray, cutoff_wavelength_m: float | None = REFERENCE_CUTOFF_M) -> np.ndarray:
+def reference_power_gain(
+    n: np.ndarray, cutoff_wavelength_m: float | None = REFERENCE_CUTOFF_M, passes: int = 2
+) -> np.ndarray:
     """Power gain |W|² of the reference filter at spatial frequencies ``n`` [cycles/m].
 
-    A 2nd-order Butterworth high-pass applied forward and backward has |W|² = (|B|²)², |B|² = r⁴/(1 + r⁴) with
-    r = n·cutoff. ``None`` means the full band (gain 1).
+    A 2nd-order Butterworth high-pass has |B|² = r⁴/(1 + r⁴) with r = n·cutoff; applied forward and backward
+    (``passes=2``, zero phase, P3) |W|² = (|B|²)², applied forward only (``passes=1``, causal, the P2 score)
+    |W|² = |B|². ``None`` means the full band (gain 1).
     """
+    if passes not in (1, 2):
+        raise ValueError(f"passes must be 1 (causal) or 2 (zero phase), got {passes!r}")
     if cutoff_wavelength_m is None:
         return np.ones_like(np.asarray(n, float))
     r4 = (np.asarray(n, float) * cutoff_wavelength_m) ** 4
-    return (r4 / (1.0 + r4)) ** 2
+    return (r4 / (1.0 + r4)) ** passes
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,7 @@ def physical_limit(
     band: Sequence[float] = DEFAULT_BAND,
     cutoff_wavelength_m: float | None = REFERENCE_CUTOFF_M,
     n_freq: int = 4000,
+    passes: int = 2,
 ) -> Bound:
     """Best possible linear estimate of the front-left road from ``channels`` (non-causal, infinite record).
 
@@ -76,6 +82,8 @@ def physical_limit(
         [s], i.e. one-sided PSD 2σ²·dt up to the Nyquist frequency 1/(2 dt).
     road_class: ISO class or Gd(n0) [m³]; band: road band [cycles/m].
     cutoff_wavelength_m: reference high-pass wavelength [m] (30 m by default; ``None`` = full band).
+    passes: 2 = the reference filter applied forward and backward (P3 scoring), 1 = forward only (P2's causal
+        band score, :func:`estimators.metrics.score_record` with ``causal=True``).
 
     Road content above the sensors' Nyquist frequency cannot be estimated and counts as error.
     """
@@ -108,6 +116,6 @@ def physical_limit(
     explained = np.einsum("fyo,fyo->f", np.conj(SyL), gain).real
     S_e = np.clip(S_LL - explained, 0.0, None)
     S_e = np.where(f > 0.5 / dt, S_LL, S_e)
-    w = reference_power_gain(f / v, cutoff_wavelength_m)
+    w = reference_power_gain(f / v, cutoff_wavelength_m, passes)
     ratio = np.trapezoid(w * S_e, f) / np.trapezoid(w * S_LL, f)
     return Bound(R_max=float(np.sqrt(max(0.0, 1.0 - ratio))), f=f, S_error=S_e, S_ref=S_LL, weight=w)

@@ -116,3 +116,160 @@ COMMANDS = [
         _run_bound,
     ),
 ]
+
+
+# ------------------------------------------------------------------------------------------------------------
+# P2 / P3: training the deployable estimator and the evaluation table
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(s.strip() for s in text.split(",") if s.strip())
+
+
+def _configure_train(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out", metavar="PATH", required=True, help="model file to write (atomically), e.g. model.pt"
+    )
+    p.add_argument("--sensors", default="heave_acc,pitch_acc", help="comma-separated channels")
+    p.add_argument("--lag-s", type=float, default=0.5, help="estimation lag [s] (default 0.5)")
+    p.add_argument("--hours", type=float, default=1.0, help="hours of simulated driving (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (train split streams)")
+    p.add_argument("--classes", default="A,B,C,D,E", help="road classes drawn per record")
+    p.add_argument("--speeds", default="30,100", help="speed range low,high [km/h]")
+    p.add_argument("--noises", default="0,0.05", help="noise levels cycled per chunk (fraction of RMS)")
+    p.add_argument(
+        "--window-s", type=float, default=12.0, help="input history before the estimated sample [s]"
+    )
+    p.add_argument(
+        "--block", type=int, default=5, help="taps older than 1 s + lag share a weight per BLOCK samples"
+    )
+    p.add_argument(
+        "--speed-degree", type=int, default=0, help="speed schedule degree (>0 adds a speed input)"
+    )
+    p.add_argument("--epochs", type=int, default=1, help="passes over the data (a linear LS fit needs 1)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint OUT.ckpt")
+    p.add_argument("--quick", action="store_true", help="6 minutes of driving (smoke test)")
+    p.add_argument("--json", metavar="PATH", help="write training info and held-out scores as JSON")
+    p.add_argument(
+        "--register",
+        metavar="INDEX",
+        help="add/replace this model's entry (file, command, training time, held-out figures) in INDEX",
+    )
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from estimators.train import TrainConfig, held_out_scores, train_estimator
+
+    if args.epochs != 1:
+        raise ValueError(
+            f"--epochs={args.epochs}: the Wiener fit is exact least squares in one pass; only 1 is valid"
+        )
+    lo, hi = (float(x) for x in _csv(args.speeds))
+    cfg = TrainConfig(
+        sensors=_csv(args.sensors),
+        lag_s=args.lag_s,
+        hours=0.1 if args.quick else args.hours,
+        seed=args.seed,
+        road_classes=_csv(args.classes),
+        speeds_kmh=(lo, hi),
+        noises=tuple(float(x) for x in _csv(args.noises)),
+        window_s=args.window_s,
+        block=args.block,
+        speed_degree=args.speed_degree,
+    )
+    est, info = train_estimator(cfg, args.out, resume=args.resume)
+    scores = held_out_scores(est, cfg)
+    print(
+        f"trained on {info['hours']:.2f} h ({info['n_records']} records) in {info['train_s']:.1f} s -> {args.out}"
+    )
+    print(
+        "held-out (test split, 60 km/h, B+C, 5 % noise, causal 30 m band): "
+        + ", ".join(f"{k} {v:.3f}" for k, v in scores.items())
+    )
+    if args.json:
+        write_json_atomic(args.json, {"config": cfg.as_json(), "info": info, "held_out": scores})
+    if args.register:
+        _register(args, est, cfg, info, scores)
+    return 0
+
+
+def _register(args: argparse.Namespace, est, cfg, info: dict, scores: dict) -> None:
+    import json
+    import shlex
+    import sys
+    from pathlib import Path
+
+    index = Path(args.register)
+    data = json.loads(index.read_text()) if index.exists() else {"estimators": []}
+    rel = Path(args.out).resolve().relative_to(index.parent.resolve()).as_posix()
+    entry = {
+        "file": rel,
+        "sensors": list(est.sensors),
+        "lag_s": cfg.lag_s,
+        "command": "road-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+        "train_s": round(info["train_s"], 2),
+        "hours": info["hours"],
+        "config": cfg.as_json(),
+        "held_out": {
+            "conditions": "test split, 60 km/h, classes B and C (4 records x 60 s each), 5 % noise, causal 30 m band",
+            **scores,
+        },
+    }
+    data["estimators"] = [e for e in data["estimators"] if e["file"] != rel] + [entry]
+    data["estimators"].sort(key=lambda e: (len(e["sensors"]), e["sensors"], e["lag_s"]))
+    write_json_atomic(index, data)
+
+
+def _configure_evaluate(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
+    p.add_argument("--out", metavar="DIR", default="out/p2", help="folder for the figures (default: out/p2)")
+    p.add_argument("--quick", action="store_true", help="few conditions, short records (CI)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--seed", type=int, default=0, help="held-out seed")
+    p.add_argument("--classes", help="restrict to these road classes, e.g. B,C")
+    p.add_argument("--speeds", help="restrict to these speeds [km/h], e.g. 60")
+    p.add_argument("--noises", help="restrict to these noise levels, e.g. 0.05")
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from estimators.evaluate import COLUMNS, evaluate
+
+    t0 = time.perf_counter()
+    rows = evaluate(
+        quick=args.quick,
+        seed=args.seed,
+        progress=True,
+        classes=_csv(args.classes) if args.classes else None,
+        speeds=tuple(float(x) for x in _csv(args.speeds)) if args.speeds else None,
+        noises=tuple(float(x) for x in _csv(args.noises)) if args.noises else None,
+    )
+    print(
+        "P2 (deployable, causal 30 m band: forward-only high-pass of estimate and reference) and P3 (offline, "
+        "zero-phase band); held-out test seeds"
+    )
+    print(format_table(rows, COLUMNS))
+    if not args.no_figures:
+        from estimators.evaluate import evaluate_figures
+
+        paths = evaluate_figures(rows, args.out)
+        print(f"{len(paths)} figures in {args.out}")
+    if args.json:
+        write_json_atomic(args.json, rows)
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+COMMANDS += [
+    Command(
+        "train-estimator",
+        "train the deployable (P2) road estimator on simulated driving (checkpoints, --resume)",
+        _configure_train,
+        _run_train,
+    ),
+    Command(
+        "evaluate",
+        "P2 (lags 0, wheelbase/speed, 0.5 s) and P3 scores of every estimator next to the bounds",
+        _configure_evaluate,
+        _run_evaluate,
+    ),
+]

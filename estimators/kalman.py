@@ -31,6 +31,34 @@ from road_env.vehicle import (
 )
 
 
+def _solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Stabilising solution X of ``X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q``.
+
+    ``scipy.linalg.solve_discrete_are`` first; where its Schur reordering fails (near noise-free sensors make
+    the pencil ill-conditioned) the structure-preserving doubling algorithm (Chu et al. 2004), which converges
+    quadratically and needs only linear solves, is used instead.
+    """
+    try:
+        return scipy.linalg.solve_discrete_are(A, B, Q, R)
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    n = A.shape[0]
+    Ak, Gk, Hk = A.copy(), B @ np.linalg.solve(R, B.T), Q.copy()
+    eye = np.eye(n)
+    for _ in range(200):
+        W = eye + Gk @ Hk
+        WA = np.linalg.solve(W, Ak)
+        WG = np.linalg.solve(W, Gk)
+        H_next = Hk + Ak.T @ Hk @ WA
+        Gk = Gk + Ak @ WG @ Ak.T
+        Ak = Ak @ WA
+        done = np.linalg.norm(H_next - Hk) <= 1e-12 * max(1.0, np.linalg.norm(H_next))
+        Hk = 0.5 * (H_next + H_next.T)
+        if done:
+            return Hk
+    raise ValueError("the Kalman Riccati equation did not converge (check the assumed noise and model)")
+
+
 class KalmanRoadEstimator:
     """Fixed-lag Kalman estimate of the front-left road from body channels, for a known linear vehicle.
 
@@ -130,7 +158,7 @@ class KalmanRoadEstimator:
         sigma = max(self.noise, self.min_noise) * channel_rms(car, chans, gd, v, self.band)
         Q = Gw @ Gw.T
         R = np.diag(sigma**2)
-        Pp = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)  # prior covariance
+        Pp = _solve_dare(F.T, H.T, Q, R)  # prior covariance
         K = Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + R)
         self.F_, self.H_, self.Q_, self.R_, self.K_, self.P_prior_ = F, H, Q, R, K, Pp
         self.n_vehicle_states_, self.n_reg_ = n_x, n_reg

@@ -77,12 +77,15 @@ def max_relative_error(estimate: Any, reference: Any) -> float:
     return float(np.max(np.abs(e - r))) / peak if peak > 0.0 else float("nan")
 
 
-def highpass_distance(y: Any, dx: float, cutoff_wavelength_m: float = 30.0, order: int = 2) -> np.ndarray:
+def highpass_distance(
+    y: Any, dx: float, cutoff_wavelength_m: float = 30.0, order: int = 2, *, causal: bool = False
+) -> np.ndarray:
     """High-pass filter a signal sampled uniformly in distance (DESIGN §7's reference band).
 
     A Butterworth high-pass of ``order`` (default 2) with its cutoff at the spatial frequency
     ``1 / cutoff_wavelength_m`` [cycles/m], applied forward and backward (``scipy.signal.sosfiltfilt``: zero
-    phase, squared magnitude).
+    phase, squared magnitude), or with ``causal=True`` forward only (``scipy.signal.sosfilt`` from rest:
+    power gain |B|², minimum phase, and sample k depends on samples <= k only).
 
     Parameters
     ----------
@@ -106,6 +109,8 @@ def highpass_distance(y: Any, dx: float, cutoff_wavelength_m: float = 30.0, orde
             f"cutoff {fc} cycles/m is above the Nyquist frequency {0.5 * fs} cycles/m of dx={dx} m"
         )
     sos = scipy.signal.butter(order, fc, btype="highpass", fs=fs, output="sos")
+    if causal:
+        return scipy.signal.sosfilt(sos, np.asarray(y, dtype=np.float64), axis=-1)
     return scipy.signal.sosfiltfilt(sos, np.asarray(y, dtype=np.float64), axis=-1)
 
 
@@ -140,8 +145,16 @@ def score_record(
     warmup_s: float = 5.0,
     band: bool = True,
     cutoff_wavelength_m: float = 30.0,
+    causal: bool = False,
 ) -> dict[str, float]:
     """Score one estimated road record against the true one (DESIGN §7, protocols P2/P3).
+
+    ``causal`` chooses the band filter. ``False`` (offline, P3): zero-phase forward-backward filtering of the
+    scored span. ``True`` (deployable, P2): the same 2nd-order Butterworth high-pass applied *forward only*
+    (``sosfilt``) to both signals, over the whole finite span from its first sample (so the filter has
+    settled by the end of the warm-up), then the warm-up is dropped. A zero-phase filter applied to a causal
+    estimate would feed it future data (it lifts a lag-0 Kalman filter from R 0.55 to 0.91), so P2 band scores
+    must use ``causal=True``; the matching bound weight is |B|² (``reference_power_gain(..., passes=1)``).
 
     The first ``warmup_s`` seconds of the record and trailing NaNs of the estimate (lag) are dropped first,
     so the scores depend only on the samples kept — an estimator's start-up transient cannot leak into them
@@ -190,7 +203,19 @@ def score_record(
         )
     es, rs = e[scored], r[scored]
     out: dict[str, float] = {**_scores(es, rs, "full")}
-    if band:
+    if band and causal:
+        span = slice(int(finite[0]), stop)
+        if not (np.all(np.isfinite(e[span])) and np.all(np.isfinite(r[span]))):
+            raise ValueError(
+                "NaNs inside the record: only leading and trailing NaNs (warm-up, lag) can be dropped"
+            )
+        v = np.broadcast_to(np.asarray(speed, dtype=np.float64), e.shape)[span]
+        if np.any(v <= 0.0) or not np.all(np.isfinite(v)):
+            raise ValueError("speed must be positive and finite [m/s] for the distance-domain band filter")
+        eh, rh = _band_filter(np.stack([e[span], r[span]]), v, dt, cutoff_wavelength_m, causal=True)
+        k0 = first - int(finite[0])
+        out.update(_scores(eh[k0:], rh[k0:], "band"))
+    elif band:
         v = np.broadcast_to(np.asarray(speed, dtype=np.float64), e.shape)[scored]
         if np.any(v <= 0.0) or not np.all(np.isfinite(v)):
             raise ValueError("speed must be positive and finite [m/s] for the distance-domain band filter")
@@ -206,6 +231,21 @@ def score_record(
         out.update(_scores(eh, rh, "band"))
     out["n_samples"] = stop - first
     return out
+
+
+def _band_filter(
+    x: np.ndarray, v: np.ndarray, dt: float, cutoff_wavelength_m: float, *, causal: bool
+) -> np.ndarray:
+    """High-pass ``x`` (..., N) in distance for speeds ``v`` (N,) [m/s] (uniform distance grid if v varies)."""
+    if np.all(v == v[0]):
+        return highpass_distance(x, float(v[0]) * dt, cutoff_wavelength_m, causal=causal)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+    dx = s[-1] / (len(s) - 1)
+    grid = np.arange(len(s)) * dx
+    flat = x.reshape(-1, x.shape[-1])
+    uniform = np.stack([np.interp(grid, s, row) for row in flat])
+    filt = highpass_distance(uniform, dx, cutoff_wavelength_m, causal=causal)
+    return np.stack([np.interp(s, grid, row) for row in filt]).reshape(x.shape)
 
 
 def _golden_car_matrices() -> tuple[np.ndarray, np.ndarray]:

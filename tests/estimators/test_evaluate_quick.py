@@ -1,0 +1,32 @@
+"""``road-env evaluate --quick`` runs (CI) and writes the documented JSON rows and figures."""
+
+from __future__ import annotations
+
+import json
+
+from road_env.cli import main
+
+
+def test_evaluate_quick(tmp_path):
+    out = tmp_path / "rows.json"
+    assert main(["evaluate", "--quick", "--json", str(out), "--out", str(tmp_path / "fig")]) == 0
+    rows = json.loads(out.read_text())
+    keys = {
+        "protocol",
+        "method",
+        "sensors",
+        "lag_s",
+        "road_class",
+        "speed_kmh",
+        "noise",
+        "R_band",
+        "R_full",
+        "nrmse_band",
+        "R_bound_band",
+    }
+    assert all(keys <= set(r) for r in rows)
+    methods = {r["method"] for r in rows}
+    assert {"wiener", "causal_bound", "kalman", "narx", "kalman_rts"} <= methods
+    assert {r["protocol"] for r in rows} >= {"P2", "P3"}
+    assert any(r["protocol"].startswith("P2-mismatch") for r in rows)
+    assert list((tmp_path / "fig").glob("*.png"))
