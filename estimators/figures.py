@@ -75,3 +75,120 @@ def p1_figures(records: dict, preds: dict, out_dir: str | Path, n_train: int = 8
         axes[1].set_xlabel("time [s]")
         paths.append(_save(fig, out / f"p1_identified_{tag}.png"))
     return paths
+
+
+# ------------------------------------------------------------------------------------- PSD against ISO 8608
+_BAND_COLOURS = ("#e8f3e8", "#f7f7e0")
+
+
+def _draw_psd(ax: Any, elevation: Any, dx: float, band: tuple[float, float] | None, label: str) -> dict:
+    """Welch PSD of ``elevation`` on log-log axes over the ISO 8608 class bands A–H (shaded and labelled),
+    with the Gd(n0) line fitted (w = 2) over ``band``. Returns the fit: class, Gd(n0), band."""
+    from road_env.road import DEFAULT_BAND, ISO_CLASSES, N0, class_bounds, classify, estimate_psd, fit_gd_n0
+
+    band = tuple(DEFAULT_BAND if band is None else band)
+    e = np.asarray(elevation, dtype=np.float64).ravel()
+    e = e[np.isfinite(e)]
+    n, G = estimate_psd(e, dx)
+    gd = fit_gd_n0(n, G, band)
+    keep = (n > 0) & (n < n[-1])  # no zero frequency on log axes; the Nyquist bin holds half a bin's power
+    n, G = n[keep], G[keep]
+    lo_n, hi_n = max(n[0], 1e-3), n[-1]
+    grid = np.geomspace(lo_n, hi_n, 200)
+    shape = (grid / N0) ** -2.0
+    for i, cls in enumerate(ISO_CLASSES):
+        lo, hi = class_bounds(cls)
+        ax.fill_between(grid, lo * shape, hi * shape, color=_BAND_COLOURS[i % 2], lw=0, zorder=0)
+        ax.plot(grid, hi * shape, color="0.75", lw=0.5, zorder=1)
+        # Label each band at the left-hand edge (the estimate's PSD usually lies lower there).
+        x_lab = lo_n * 1.12
+        ax.text(
+            x_lab,
+            np.sqrt(lo * hi) * (x_lab / N0) ** -2.0,
+            cls,
+            fontsize=8,
+            ha="left",
+            va="center",
+            color="0.3",
+            zorder=2,
+        )
+    ax.loglog(n, G, lw=1.0, color="C0", label=label, zorder=3)
+    fit_n = np.geomspace(band[0], min(band[1], hi_n), 50)
+    cls = classify(gd)
+    ax.loglog(
+        fit_n,
+        gd * (fit_n / N0) ** -2.0,
+        "--",
+        color="C3",
+        lw=1.5,
+        zorder=4,
+        label=f"fit over {band[0]:.3g}–{band[1]:.3g} cycles/m: Gd(n0) = {gd * 1e6:.4g}e-6 m³ (class {cls})",
+    )
+    ax.axvspan(band[0], min(band[1], hi_n), color="C3", alpha=0.05, zorder=0)
+    ax.set_xlim(lo_n, hi_n)
+    ax.set_ylim(class_bounds("A")[0] * (hi_n / N0) ** -2.0 / 3.0, class_bounds("H")[1] * (lo_n / N0) ** -2.0)
+    ax.set_xlabel("spatial frequency n [cycles/m]")
+    ax.set_ylabel("Gd(n) [m³]")
+    ax.legend(loc="lower left", fontsize=8)
+    return {"iso_class": cls, "gd_n0": gd, "band": band}
+
+
+def psd_figure(
+    elevation: Any,
+    dx: float,
+    out_path: str | Path,
+    *,
+    band: tuple[float, float] | None = None,
+    label: str = "profile",
+    title: str | None = None,
+) -> Path:
+    """Welch PSD of a road profile or an estimate (NaNs dropped) against the ISO 8608 class bands A–H.
+
+    Parameters
+    ----------
+    elevation
+        Elevation [m] sampled every ``dx`` [m] (leading/trailing NaNs, e.g. an estimator's lag, are dropped).
+    dx
+        Sample spacing [m] (``speed * dt`` for a constant-speed record).
+    out_path
+        PNG file to write (atomically).
+    band
+        Spatial band [cycles/m] of the Gd(n0) fit (w = 2); default ``road_env.road.DEFAULT_BAND``.
+    label, title
+        Legend label of the PSD and figure title.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 5))
+    fit = _draw_psd(ax, elevation, dx, band, label)
+    ax.set_title(title or f"Displacement PSD and ISO 8608 classes (fit: class {fit['iso_class']})")
+    return _save(fig, Path(out_path))
+
+
+def estimate_figure(
+    distance: Any,
+    estimate: Any,
+    profile: Any,
+    dx: float,
+    out_path: str | Path,
+    *,
+    band: tuple[float, float] | None = None,
+    title: str | None = None,
+) -> Path:
+    """Two panels: the estimated road over distance [mm], and its PSD against the ISO 8608 class bands.
+
+    ``distance`` and ``estimate`` share one axis (NaNs in the estimate are left as gaps); the PSD is that of
+    ``profile``, the estimate on a uniform distance grid of spacing ``dx`` [m] (for a constant speed, the
+    estimate itself; the caller resamples a varying-speed estimate and drops any warm-up).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 8), gridspec_kw={"height_ratios": [1, 1.4]})
+    d = np.asarray(distance, dtype=np.float64)
+    e = np.asarray(estimate, dtype=np.float64)
+    axes[0].plot(d, e * 1e3, lw=0.7)
+    axes[0].set_xlabel("distance [m]")
+    axes[0].set_ylabel("estimated road [mm]")
+    axes[0].set_title(title or "Estimated front-left road")
+    fit = _draw_psd(axes[1], profile, dx, band, "estimate")
+    axes[1].set_title(f"PSD of the estimate (class {fit['iso_class']})")
+    fig.tight_layout()
+    return _save(fig, Path(out_path))

@@ -28,7 +28,9 @@ __all__ = [
     "FILE_FORMAT",
     "FORMAT_VERSION",
     "atomic_write",
+    "checkpoint_kind",
     "load_checkpoint",
+    "load_estimator",
     "save_checkpoint",
 ]
 
@@ -155,16 +157,7 @@ def load_checkpoint(
         kind, or lacks a required key. The message names the file and the problem.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"estimator file {path} does not exist")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several unrelated types for corrupt archives
-        raise ValueError(
-            f"{path} is not a readable road_env estimator file (corrupt or truncated?): {exc}"
-        ) from exc
-    if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
-        raise ValueError(f"{path} is not a road_env estimator file (no {FILE_FORMAT!r} header)")
+    payload = _read_payload(path)
     missing = [k for k in _TOP_LEVEL_KEYS if k not in payload]
     if missing:
         raise ValueError(f"{path} is missing the entries {missing}")
@@ -196,3 +189,59 @@ def load_checkpoint(
     if missing_meta or missing_tensors:
         raise ValueError(f"{path} is missing metadata {missing_meta} and/or tensors {missing_tensors}")
     return meta, tensors
+
+
+#: Estimator classes :func:`load_estimator` can read, by the ``kind`` stored in the file: (module, class name).
+ESTIMATOR_KINDS: dict[str, tuple[str, str]] = {
+    "ARXEstimator": ("estimators.arx", "ARXEstimator"),
+    "BPEstimator": ("estimators.bp", "BPEstimator"),
+    "NARXEstimator": ("estimators.narx", "NARXEstimator"),
+    "WienerEstimator": ("estimators.window", "WienerEstimator"),
+}
+
+
+def checkpoint_kind(path: str | os.PathLike[str]) -> str:
+    """The estimator kind (class name) stored in an estimator file, after checking its header.
+
+    Raises ``FileNotFoundError`` or ``ValueError`` (not an estimator file, other format version) like
+    :func:`load_checkpoint`.
+    """
+    payload = _read_payload(Path(path))
+    if "kind" not in payload:
+        raise ValueError(f"{path} is not a road_env estimator file (no {FILE_FORMAT!r} header)")
+    return str(payload["kind"])
+
+
+def _read_payload(path: Path) -> dict[str, Any]:
+    """The raw dict of an estimator file (tensors and plain types only: ``weights_only=True``)."""
+    if not path.is_file():
+        raise FileNotFoundError(f"estimator file {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several unrelated types for corrupt archives
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]  # torch's messages run long
+        raise ValueError(
+            f"{path} is not a readable road_env estimator file (corrupt or truncated?): {first}"
+        ) from exc
+    if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
+        raise ValueError(f"{path} is not a road_env estimator file (no {FILE_FORMAT!r} header)")
+    return payload
+
+
+def load_estimator(path: str | os.PathLike[str]) -> Any:
+    """Load any saved estimator, dispatching on the ``kind`` stored in the file (see :data:`ESTIMATOR_KINDS`).
+
+    Raises ``FileNotFoundError`` if the file does not exist and ``ValueError`` (one line, naming the file) if
+    it is not a valid estimator file or holds a kind this road_env cannot load.
+    """
+    import importlib
+
+    kind = checkpoint_kind(path)
+    if kind not in ESTIMATOR_KINDS:
+        raise ValueError(
+            f"{path} holds a {kind!r}, which cannot be loaded from a file; loadable kinds: "
+            f"{sorted(ESTIMATOR_KINDS)}"
+        )
+    module, name = ESTIMATOR_KINDS[kind]
+    cls = getattr(importlib.import_module(module), name)
+    return cls.load(path)

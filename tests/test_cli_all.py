@@ -1,0 +1,385 @@
+"""Every ``road-env`` subcommand as a user runs it (subprocess): happy paths and bad input (exit 2 and a one-line
+reason on stderr), including ``estimate`` on simulated logs written as CSV.
+
+``estimate`` comes from ``estimators.cli_estimate.COMMANDS``; until that is registered as a ``road_env.commands``
+entry point, :func:`cli` runs ``road_env.cli.main`` with those commands appended (the same ``main``, parser and
+error handling as the console script).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from importlib.metadata import entry_points
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from road_env.simulate import simulate
+
+SENSORS = ("heave_acc", "pitch_acc")
+_SHIM = (
+    "import sys, road_env.cli as c, estimators.cli_estimate as e; "
+    "c.CORE_COMMANDS = (*c.CORE_COMMANDS, *e.COMMANDS); sys.exit(c.main(sys.argv[1:]))"
+)
+
+
+def _estimate_registered() -> bool:
+    return any(
+        ep.name == "estimate" or "cli_estimate" in ep.value for ep in entry_points(group="road_env.commands")
+    )
+
+
+def cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+    if _estimate_registered():
+        cmd = [sys.executable, "-m", "road_env.cli", *args]
+    else:
+        cmd = [sys.executable, "-c", _SHIM, *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def cli_inprocess(capsys, monkeypatch, *args: str) -> subprocess.CompletedProcess:
+    """Run ``road_env.cli.main`` in this process (the console script's code path, without the start-up cost of
+    a new interpreter); returns what a subprocess would."""
+    import road_env.cli as core
+
+    if not _estimate_registered():
+        from estimators.cli_estimate import COMMANDS
+
+        monkeypatch.setattr(core, "CORE_COMMANDS", (*core.CORE_COMMANDS, *COMMANDS))
+    capsys.readouterr()
+    try:
+        rc = core.main(list(args))
+    except SystemExit as exc:  # argparse errors
+        rc = int(exc.code or 0)
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(list(args), rc, captured.out, captured.err)
+
+
+def assert_refused(out: subprocess.CompletedProcess, message: str) -> str:
+    assert out.returncode == 2, (out.returncode, out.stdout, out.stderr)
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert message in lines[0], lines[0]
+    return lines[0]
+
+
+# -------------------------------------------------------------------------------------- core and plug-ins
+def test_help_lists_every_subcommand():
+    out = cli("--help")
+    assert out.returncode == 0
+    for name in ("simulate", "bench", "reproduce", "bound", "estimate"):
+        assert name in out.stdout
+
+
+def test_simulate_happy_path(tmp_path):
+    path = tmp_path / "s.json"
+    out = cli("simulate", "--n-records", "2", "--duration-s", "2", "--road-class", "C", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "class C" in out.stdout
+    assert {r["signal"] for r in json.loads(path.read_text())} >= {"heave_acc", "pitch_acc"}
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("simulate", "--road-class", "Z"), "unknown ISO 8608 road class 'Z'"),
+        (("simulate", "--n-records", "0"), "n_records must be an integer >= 1"),
+        (("simulate", "--duration-s", "-1"), "duration_s must be finite and > 0"),
+        (("bound", "--sensors", "yaw_acc"), "unknown channel(s) ['yaw_acc']"),
+        (("bound", "--road-class", "Q"), "unknown ISO 8608 road class 'Q'"),
+        (("reproduce", "--seeds", "0", "--no-figures"), "--seeds must be >= 1, got 0"),
+    ],
+    ids=["sim-class", "sim-records", "sim-duration", "bound-sensor", "bound-class", "reproduce-seeds"],
+)
+def test_core_bad_input(args, message):
+    assert_refused(cli(*args), message)
+
+
+def test_argparse_errors_exit_2():
+    out = cli("simulate", "--speed-kmh", "fast")
+    assert out.returncode == 2 and "invalid float value" in out.stderr
+
+
+def test_bound_happy_path(tmp_path):
+    path = tmp_path / "b.json"
+    out = cli("bound", "--speed-kmh", "60", "--road-class", "C", "--noise", "0", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    (row,) = json.loads(path.read_text())
+    assert 0.0 < row["R_max_band"] <= 1.0
+
+
+def test_reproduce_one_seed_without_figures(tmp_path):
+    path = tmp_path / "p1.json"
+    out = cli("reproduce", "--seeds", "1", "--no-figures", "--json", str(path), timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "P1 (paper protocol)" in out.stdout
+    rows = json.loads(path.read_text())
+    assert {r["road_class"] for r in rows} == {"B", "C"}
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_bench_quick(tmp_path):
+    path = tmp_path / "bench.json"
+    out = cli("bench", "--quick", "--json", str(path), timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(path.read_text())
+
+
+# ------------------------------------------------------------------------------------------------ estimate
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory) -> Path:
+    """A linear ARX estimator (60 input taps, lag 0.5 s) fitted on 8 simulated 60 s records, classes B–E,
+    40–80 km/h; fitting takes about a second."""
+    from estimators import ARXEstimator
+
+    sim = simulate(
+        "full",
+        road_class=("B", "C", "D", "C", "B", "D", "C", "E"),
+        speed_kmh=(40, 50, 60, 70, 80, 60, 55, 65),
+        duration_s=60.0,
+        channels=SENSORS,
+        n_records=8,
+        seed=11,
+    )
+    est = ARXEstimator(
+        input_delays=tuple(range(60)), feedback_delays=(1, 2), sensors=SENSORS, dt=0.01, lag_s=0.5, ridge=1e-8
+    ).fit(list(sim.channels), list(sim.road[:, :, 0]))
+    return est.save(tmp_path_factory.mktemp("model") / "arx.pt")
+
+
+def write_sim_log(path: Path, road_class: str = "C", *, seed: int = 1, duration_s: float = 60.0, speed=True):
+    """Simulate a record and write it as a CSV log; returns the simulation."""
+    channels = (*SENSORS, "speed") if speed else SENSORS
+    sim = simulate(
+        "full", road_class=road_class, speed_kmh=60.0, duration_s=duration_s, channels=channels, seed=seed
+    )
+    data = np.column_stack([sim.time, sim.channels[0]])
+    np.savetxt(path, data, delimiter=",", header=",".join(("time", *channels)), comments="", fmt="%.8g")
+    return sim
+
+
+@pytest.fixture(scope="module")
+def log_c(tmp_path_factory) -> tuple[Path, object]:
+    path = tmp_path_factory.mktemp("logs") / "class_c.csv"
+    return path, write_sim_log(path, "C", seed=1)
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_estimate_recovers_class_c(tmp_path, model_path, log_c):
+    log, sim = log_c
+    before = digest(log)
+    out_csv, js, png = tmp_path / "est.csv", tmp_path / "est.json", tmp_path / "est.png"
+    out = cli(
+        "estimate",
+        str(log),
+        "--out",
+        str(out_csv),
+        "--model",
+        str(model_path),
+        "--json",
+        str(js),
+        "--plot",
+        str(png),
+    )
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(js.read_text())
+    assert summary["iso_class"] == "C", summary
+    assert 128e-6 <= summary["gd_n0_m3"] < 512e-6
+    assert "ISO 8608 class  C" in out.stdout
+    assert png.stat().st_size > 10_000
+    assert digest(log) == before  # the input is never touched
+    # the CSV: time, distance, road_estimate; NaN over the lag (50 samples) at the end and, at the start,
+    # where the 60 input taps do not exist yet (59 samples, 50 of them shifted out by the lag alignment)
+    header = out_csv.read_text().splitlines()[0]
+    assert header == "time,distance,road_estimate"
+    table = np.genfromtxt(out_csv, delimiter=",", skip_header=1)
+    np.testing.assert_allclose(table[:, 0], sim.time, atol=1e-9)
+    np.testing.assert_allclose(table[:, 1], sim.time * 60.0 / 3.6, rtol=1e-6, atol=1e-6)
+    est = table[:, 2]
+    assert np.isnan(est[-50:]).all() and np.isnan(est[:9]).all()
+    ok = np.isfinite(est)
+    assert ok.sum() == len(est) - 50 - 9
+    # and it is an estimate of the road (closed loop, full band)
+    r = np.corrcoef(est[ok][500:], sim.road[0, ok, 0][500:])[0, 1]
+    assert r > 0.6, r
+    assert summary["iri_m_per_km"] > 0.0
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporary files
+
+
+def test_estimate_with_speed_option_and_semicolons(tmp_path, model_path, log_c):
+    log, _ = log_c
+    semi = tmp_path / "semi.csv"
+    semi.write_text(log.read_text().replace(",", ";"))
+    out = cli(
+        "estimate",
+        str(semi),
+        "--out",
+        str(tmp_path / "o.csv"),
+        "--model",
+        str(model_path),
+        "--speed-kmh",
+        "60",
+    )
+    assert out.returncode == 0, out.stderr
+    assert "note: read with semicolon as the delimiter" in out.stdout
+    assert "ISO 8608 class  C" in out.stdout
+
+
+def test_estimate_resamples_a_jittery_log(tmp_path, model_path, log_c):
+    log, _ = log_c
+    table = np.genfromtxt(log, delimiter=",", names=True)
+    jitter = np.random.default_rng(0).uniform(-0.0005, 0.0005, len(table))
+    jitter[0] = 0.0
+    table["time"] += jitter
+    path = tmp_path / "jitter.csv"
+    np.savetxt(
+        path,
+        np.column_stack([table[n] for n in table.dtype.names]),
+        delimiter=",",
+        header=",".join(table.dtype.names),
+        comments="",
+        fmt="%.8g",
+    )
+    out = cli("estimate", str(path), "--out", str(tmp_path / "o.csv"), "--model", str(model_path))
+    assert out.returncode == 0, out.stderr
+    assert "note: resampled to dt = 0.01 s by linear interpolation" in out.stdout
+
+
+def _log_lines(log: Path) -> list[str]:
+    return log.read_text().splitlines()
+
+
+def _write(path: Path, lines: list[str]) -> Path:
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _set_field(line: str, i: int, value: str) -> str:
+    f = line.split(",")
+    f[i] = value
+    return ",".join(f)
+
+
+def _bad_logs(tmp: Path, log: Path) -> dict[str, Path]:
+    lines = _log_lines(log)
+    header, rows = lines[0], lines[1:]
+    drop = header.split(",").index("pitch_acc")
+    out = {
+        "missing-column": _write(
+            tmp / "missing.csv",
+            [",".join(c for i, c in enumerate(line.split(",")) if i != drop) for line in lines],
+        ),
+        "nan": _write(tmp / "nan.csv", [header, *rows[:9], _set_field(rows[9], 1, "nan"), *rows[10:]]),
+        "unsorted": _write(tmp / "unsorted.csv", [header, *rows[:20], rows[21], rows[20], *rows[22:]]),
+        "gap": _write(tmp / "gap.csv", [header, *rows[:1000], *rows[1100:]]),
+        "empty": _write(tmp / "empty.csv", []),
+        "spaces": _write(tmp / "spaces.csv", [line.replace(",", " ") for line in lines]),
+        "no-speed": _write(tmp / "nospeed.csv", [",".join(line.split(",")[:3]) for line in lines]),
+    }
+    deg = []
+    for line in rows:
+        f = line.split(",")
+        f[2] = f"{float(f[2]) * 57.29578:.8g}"
+        deg.append(",".join(f))
+    out["deg"] = _write(tmp / "deg.csv", [header, *deg])
+    out["short"] = _write(tmp / "short.csv", [header, *rows[:50]])
+    return out
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        (
+            "missing-column",
+            "missing column(s) ['pitch_acc']; the model needs time [s] and ['heave_acc', 'pitch_acc']",
+        ),
+        ("nan", "column 'heave_acc' has 1 empty or NaN/inf cell(s), at line(s) 11"),
+        ("unsorted", "time is not increasing — at line 23 it goes back"),
+        ("gap", "gap in the time column — 1.01 s between lines 1001 and 1002"),
+        ("empty", "is empty: expected a header line"),
+        ("spaces", "is not comma-separated; use commas between the columns"),
+        ("no-speed", "no speed — the log has no 'speed' column [m/s] and --speed-kmh was not given"),
+        ("deg", "is pitch_acc in deg/s² (multiply by π/180)"),
+        ("short", "50 samples at dt 0.01 s: u has 50 samples; at least"),
+    ],
+)
+def test_estimate_bad_logs(tmp_path, model_path, log_c, case, message, capsys, monkeypatch):
+    path = _bad_logs(tmp_path, log_c[0])[case]
+    before = digest(path)
+    out_csv = tmp_path / "o.csv"
+    args = ("estimate", str(path), "--out", str(out_csv), "--model", str(model_path))
+    assert_refused(cli_inprocess(capsys, monkeypatch, *args), message)
+    assert not out_csv.exists()
+    assert digest(path) == before
+
+
+def test_estimate_refuses_to_overwrite_its_input(tmp_path, model_path, log_c):
+    log = tmp_path / "log.csv"
+    log.write_bytes(log_c[0].read_bytes())
+    before = digest(log)
+    # the same file under another spelling
+    other = tmp_path / "sub" / ".." / "log.csv"
+    (tmp_path / "sub").mkdir()
+    for flag in ("--out", "--json", "--plot"):
+        args = ["estimate", str(log), "--out", str(tmp_path / "o.csv"), "--model", str(model_path)]
+        if flag == "--out":
+            args[3] = str(other)
+        else:
+            args += [flag, str(other)]
+        assert_refused(cli(*args), f"{flag} {other} is the input log; refusing to overwrite it")
+    assert digest(log) == before
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (("--speed-kmh", "-5"), "--speed-kmh must be in (0, 250] km/h, got -5.0"),
+        (("--band", "0.5", "0.1"), "band"),
+    ],
+    ids=["speed", "band"],
+)
+def test_estimate_bad_options(tmp_path, model_path, log_c, extra, message, capsys, monkeypatch):
+    args = ("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(model_path), *extra)
+    out = cli_inprocess(capsys, monkeypatch, *args)
+    assert_refused(out, message)
+
+
+def test_estimate_bad_model_and_missing_log(tmp_path, log_c):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a torch file")
+    assert_refused(
+        cli("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(bad)),
+        "is not a readable road_env estimator file",
+    )
+    assert_refused(
+        cli(
+            "estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(tmp_path / "none.pt")
+        ),
+        "does not exist",
+    )
+    assert_refused(
+        cli("estimate", str(tmp_path / "nolog.csv"), "--out", str(tmp_path / "o.csv")),
+        "log file",
+    )
+
+
+def test_estimate_without_model_uses_the_default_or_says_why(tmp_path, log_c):
+    import estimators
+
+    out = cli("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"))
+    if getattr(estimators, "default_estimator", None) is None:
+        assert_refused(out, "ships no default estimator (estimators.default_estimator); pass --model PATH")
+    elif out.returncode == 2:  # the function exists but no file is shipped (yet) for these sensors
+        assert_refused(out, "default estimator unavailable: ")
+        assert "pass --model PATH" in out.stderr
+    else:  # the shipped default recovers the class of the simulated class-C log
+        assert out.returncode == 0, out.stderr
+        assert "ISO 8608 class  C" in out.stdout
