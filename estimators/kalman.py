@@ -13,6 +13,7 @@ Riccati equation (``scipy.linalg.solve_discrete_are``); an RTS pass gives the of
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -161,6 +162,13 @@ class KalmanRoadEstimator:
         Pp = _solve_dare(F.T, H.T, Q, R)  # prior covariance
         K = Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + R)
         self.F_, self.H_, self.Q_, self.R_, self.K_, self.P_prior_ = F, H, Q, R, K, Pp
+        # RTS gain C = P_f Fᵀ P_p⁻¹ with the steady-state covariances. P_p is nearly singular (register entries
+        # are copies of earlier ones, with no new noise), so LAPACK warns about its condition; the gain is still
+        # accurate where it matters (the smoother reaches R_max within 2 %, tests/estimators/test_kalman.py).
+        Pf = (np.eye(F.shape[0]) - K @ H) @ Pp
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            self.smoother_gain_ = scipy.linalg.solve(Pp, F @ Pf, assume_a="sym").T
         self.n_vehicle_states_, self.n_reg_ = n_x, n_reg
         self.target_index_ = n_x + self.lag_steps_  # track 0 (left), entry `lag` back
         return self
@@ -209,9 +217,7 @@ class KalmanRoadEstimator:
 
     def _rts(self, xs: np.ndarray, xp: np.ndarray) -> np.ndarray:
         """Rauch–Tung–Striebel smoothing with the steady-state covariances."""
-        F, H, K, Pp = self.F_, self.H_, self.K_, self.P_prior_
-        Pf = (np.eye(F.shape[0]) - K @ H) @ Pp  # steady-state posterior covariance
-        Cs = scipy.linalg.solve(Pp, F @ Pf, assume_a="sym").T  # Pf Fᵀ Pp⁻¹ (both symmetric)
+        Cs = self.smoother_gain_
         out = xs.copy()
         for k in range(xs.shape[0] - 2, -1, -1):
             out[k] = xs[k] + Cs @ (out[k + 1] - xp[k + 1])
