@@ -80,8 +80,7 @@ def mismatched_vehicle(factor: float = 1.2) -> FullCarParams:
 
 def wheelbase_lag(speed_kmh: float) -> float:
     """Wheelbase / speed rounded to the 0.01 s sample [s]."""
-    wb = FullCarParams().a + FullCarParams().b
-    return round(wb / (speed_kmh / 3.6), 2)
+    return round(FullCarParams().wheelbase / (speed_kmh / 3.6), 2)
 
 
 def _records(sensors, cls, speed, noise, n, duration, seed, tag, vehicle=None):
