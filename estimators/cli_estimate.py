@@ -28,12 +28,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from road_env.atomic import atomic_write
 from road_env.cli import Command, format_table, write_json_atomic
 
 __all__ = ["COMMANDS", "estimate_log", "write_estimate_csv"]
@@ -93,18 +93,13 @@ def write_estimate_csv(path: str | os.PathLike[str], columns: dict[str, np.ndarr
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], dtype=np.float64) for n in names])
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(",".join(names) + "\n")
-            for row in data:
-                fh.write(",".join("NaN" if not math.isfinite(v) else f"{v:.10g}" for v in row) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    def dump(fh: Any) -> None:
+        fh.write(",".join(names) + "\n")
+        for row in data:
+            fh.write(",".join("NaN" if not math.isfinite(v) else f"{v:.10g}" for v in row) + "\n")
+
+    atomic_write(path, dump, text=True)
     return path
 
 

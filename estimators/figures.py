@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from road_env.atomic import atomic_path
+
 
 def _plt() -> Any:
     try:
@@ -21,10 +23,8 @@ def _plt() -> Any:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
-    tmp.replace(path)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
     _plt().close(fig)
     return path
 

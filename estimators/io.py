@@ -12,10 +12,8 @@ network weights and array statistics (float64, so a load reproduces predictions 
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
@@ -23,6 +21,7 @@ from typing import IO, Any
 import torch
 
 import road_env
+from road_env.atomic import atomic_write as _atomic_write
 
 __all__ = [
     "FILE_FORMAT",
@@ -40,48 +39,12 @@ _TOP_LEVEL_KEYS = ("format", "format_version", "kind", "package_version", "meta_
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> Path:
-    """Write a file so that readers see either the old complete file or the new complete file.
-
-    The data go to a temporary file in the destination directory (same file system, so the final rename is
-    atomic), which is flushed and ``fsync``-ed before ``os.replace`` moves it over ``path``; the directory is
-    then ``fsync``-ed where the platform allows. If ``write`` raises, the temporary file is removed and an
-    existing file at ``path`` is left untouched.
-
-    Parameters
-    ----------
-    path
-        Destination file. Its directory must exist.
-    write
-        Called once with the open binary temporary file.
-
-    Returns
-    -------
-    Path
-        The destination path.
-    """
+    """Write ``path`` atomically (see :mod:`road_env.atomic`); its folder must exist. Returns the path."""
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise FileNotFoundError(f"cannot save to {path}: directory {directory} does not exist")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp_name, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
-    # Persist the rename itself; not possible on every platform (e.g. Windows), hence best effort.
-    with contextlib.suppress(OSError):
-        dir_fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    return path
+    return _atomic_write(path, write)
 
 
 def _major(version: str) -> str:

@@ -12,12 +12,13 @@ import importlib.util
 import json
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
+
+from road_env.atomic import atomic_write
 
 
 @dataclass(frozen=True)
@@ -31,20 +32,13 @@ class Command:
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2, default=float)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``data`` as JSON to ``path`` atomically (:mod:`road_env.atomic`); the folder is created if needed."""
+
+    def dump(fh: Any) -> None:
+        json.dump(data, fh, indent=2, default=float)
+        fh.write("\n")
+
+    atomic_write(path, dump, text=True)
 
 
 def format_table(rows: Iterable[dict[str, Any]], columns: list[str] | None = None) -> str:
