@@ -1,0 +1,132 @@
+"""``road-env train-agent`` and ``road-env evaluate-agents`` (registered through the ``road_env.commands``
+entry-point group: ``agents = "agents.cli:COMMANDS"``)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+
+import yaml
+
+from road_env.cli import Command, format_table
+
+from .task import ROAD_MODES
+
+__all__ = ["COMMANDS"]
+
+TABLE_COLUMNS = [
+    "controller",
+    "road_class",
+    "speed_kmh",
+    "wk_rms_heave",
+    "rms_pitch_acc",
+    "rel_dyn_tire_load",
+    "rms_travel_m",
+    "travel_hits",
+    "mean_reward",
+]
+
+
+def _configure_train(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="policy file (.zip); checkpoints go next to it")
+    p.add_argument("--road", default="none", choices=ROAD_MODES, help="road information (default: none)")
+    p.add_argument("--algo", default="sac", choices=("sac", "ppo"), help="SB3 algorithm (default: sac)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    p.add_argument(
+        "--residual", default=None, choices=("skyhook", "hybrid"), help="act as a correction of a controller"
+    )
+    p.add_argument("--timesteps", type=int, default=None, help="steps (default: n_timesteps of the YAML)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a hyperparameter"
+    )
+    p.add_argument("--checkpoint-every", type=int, default=10000, help="steps between atomic checkpoints")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint next to --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from .train import train_agent
+
+    overrides = {}
+    for item in args.set:
+        if "=" not in item:
+            print(f"road-env train-agent: --set needs KEY=VALUE, got {item!r}", file=sys.stderr)
+            return 2
+        k, v = item.split("=", 1)
+        overrides[k] = yaml.safe_load(v)
+    rec = train_agent(
+        args.out,
+        road=args.road,
+        algo=args.algo,
+        seed=args.seed,
+        residual=args.residual,
+        timesteps=args.timesteps,
+        overrides=overrides,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        progress=not args.no_progress,
+        command="road-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+    )
+    print(f"saved {args.out}: {rec['timesteps']} steps in {rec['train_s']} s")
+    return 0
+
+
+def _configure_eval(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="PATH", help="write rows and summary as JSON (atomically)")
+    p.add_argument("--quick", action="store_true", help="1 episode per condition, short sweep (CI)")
+    p.add_argument("--episodes", type=int, default=None, help="episodes per condition (default 6, quick 1)")
+    p.add_argument("--policy-dir", default=None, help="folder of sac_{none,estimated,true}.zip")
+    p.add_argument("--no-sweep", action="store_true", help="only B and C at 60 km/h")
+
+
+def _run_eval(args: argparse.Namespace) -> int:
+    from .evaluate import POLICY_DIR, evaluate, summarize, write_rows
+
+    t0 = time.perf_counter()
+    rows = evaluate(
+        quick=args.quick,
+        n_episodes=args.episodes,
+        policy_dir=args.policy_dir or POLICY_DIR,
+        sweep=not args.no_sweep,
+    )
+    summary = summarize(rows)
+    print(format_table(rows, TABLE_COLUMNS))
+    for s in summary:
+        print()
+        print(format_table([{"metric": k, "value": v} for k, v in s.items()]))
+    print(f"\n({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_rows(args.json, rows, summary)
+    return 0
+
+
+COMMANDS = [
+    Command(
+        "train-agent",
+        "train a semi-active SB3 agent (SAC/PPO; YAML hyperparameters, checkpoints, --resume)",
+        _configure_train,
+        _run_train,
+    ),
+    Command(
+        "evaluate-agents",
+        "compare passive, skyhook, groundhook, hybrid and the shipped agents on held-out roads",
+        _configure_eval,
+        _run_eval,
+    ),
+]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.cli <command> ...`` (the same commands without the ``road-env`` entry point)."""
+    parser = argparse.ArgumentParser(prog="python -m agents.cli")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for cmd in COMMANDS:
+        cmd.configure(sub.add_parser(cmd.name, help=cmd.help))
+    args = parser.parse_args(argv)
+    return next(c for c in COMMANDS if c.name == args.command).run(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,99 @@
+"""ISO 2631-1:1997 Annex A frequency weighting Wk (vertical whole-body vibration) and ride metrics.
+
+Wk is the product of (A.2) band limiting — a 2nd-order Butterworth high-pass at f1 = 0.4 Hz and low-pass at
+f2 = 100 Hz — (A.3) the acceleration–velocity transition ``(1 + s/ω3) / (1 + s/(Q4 ω4) + (s/ω4)²)`` with
+f3 = f4 = 12.5 Hz, Q4 = 0.63, and (A.4) the upward step ``(1 + s/(Q5 ω5) + (s/ω5)²) / (1 + s/(Q6 ω6) +
+(s/ω6)²) · (ω5/ω6)²`` with f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91. The digital filter is the bilinear
+transform (:func:`scipy.signal.bilinear_zpk`) of that analog cascade, each section prewarped at its own corner
+frequency where it lies below Nyquist; the 100 Hz low-pass is dropped when Nyquist ≤ 100 Hz (at the env's
+100 Hz sample rate everything above 50 Hz is gone anyway). Against the standard's Table 3 (1 Hz: 0.482,
+6.3 Hz: 1.054, 16 Hz: 0.768) the analog response matches to < 1 %, the 100 Hz digital one to a few % below
+10 Hz (see the tests).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+__all__ = [
+    "TRAVEL_LIMIT_M",
+    "WK_TABLE",
+    "wk_analog_gain",
+    "wk_filter",
+    "wk_gain",
+    "wk_rms",
+]
+
+#: Suspension travel limit (bump / rebound stop) used to count limit hits [m].
+TRAVEL_LIMIT_M = 0.08
+#: ISO 2631-1 Table 3, Wk weighting factors (frequency [Hz] → factor).
+WK_TABLE = {
+    0.5: 0.418,
+    1.0: 0.482,
+    2.0: 0.531,
+    4.0: 0.967,
+    5.0: 1.039,
+    6.3: 1.054,
+    8.0: 1.036,
+    10.0: 0.988,
+    16.0: 0.768,
+}
+
+_F1, _F2, _F3, _F4, _Q4, _F5, _Q5, _F6, _Q6 = 0.4, 100.0, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91
+
+
+def _sections(include_lowpass: bool = True) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Analog (b, a, prewarp frequency [Hz]) of each Wk section, polynomials in s."""
+    w1, w2, w3, w4, w5, w6 = (2 * np.pi * f for f in (_F1, _F2, _F3, _F4, _F5, _F6))
+    q = 1 / np.sqrt(2)
+    secs = [(np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / q, w1**2]), _F1)]  # high-pass
+    if include_lowpass:
+        secs.append((np.array([w2**2]), np.array([1.0, w2 / q, w2**2]), _F2))
+    secs.append((np.array([1 / w3, 1.0]), np.array([1 / w4**2, 1 / (_Q4 * w4), 1.0]), _F4))
+    secs.append(
+        (
+            np.array([1 / w5**2, 1 / (_Q5 * w5), 1.0]) * (w5 / w6) ** 2,
+            np.array([1 / w6**2, 1 / (_Q6 * w6), 1.0]),
+            _F6,
+        )
+    )
+    return secs
+
+
+def wk_analog_gain(f: np.ndarray) -> np.ndarray:
+    """|Wk(j2πf)| of the analog weighting."""
+    s = 2j * np.pi * np.asarray(f, dtype=np.float64)
+    h = np.ones_like(s)
+    for b, a, _ in _sections():
+        h = h * np.polyval(b, s) / np.polyval(a, s)
+    return np.abs(h)
+
+
+def wk_filter(fs: float) -> np.ndarray:
+    """Second-order sections of the digital Wk filter at sample rate ``fs`` [Hz]."""
+    sos = []
+    for b, a, fp in _sections(include_lowpass=fs / 2 > _F2):
+        z, p, k = scipy.signal.tf2zpk(b, a)
+        if fp < fs / 2:  # prewarp: the digital gain equals the analog one at fp
+            wp = 2 * np.pi * fp
+            scale = wp / (2 * fs * np.tan(wp / (2 * fs)))
+            # bilinear with the substitution s -> scale * s keeps the response exact at fp
+            z, p = z / scale, p / scale
+            k = k * scale ** (len(z) - len(p))
+        zd, pd, kd = scipy.signal.bilinear_zpk(z, p, k, fs)
+        sos.append(scipy.signal.zpk2sos(zd, pd, kd))
+    return np.vstack(sos)
+
+
+def wk_gain(f: np.ndarray, fs: float) -> np.ndarray:
+    """|Wk| of the digital filter at frequencies ``f`` [Hz]."""
+    _, h = scipy.signal.sosfreqz(wk_filter(fs), worN=np.asarray(f, dtype=np.float64), fs=fs)
+    return np.abs(h)
+
+
+def wk_rms(acc: np.ndarray, dt: float, warmup_s: float = 0.0) -> float:
+    """Wk-weighted RMS of a vertical acceleration record [m/s²] (filtered from rest, first ``warmup_s`` dropped)."""
+    y = scipy.signal.sosfilt(wk_filter(1.0 / dt), np.asarray(acc, dtype=np.float64))
+    k0 = round(warmup_s / dt)
+    return float(np.sqrt(np.mean(y[k0:] ** 2)))

@@ -1,0 +1,219 @@
+"""Held-out evaluation of the classical controllers and the SB3 agents on the semi-active task.
+
+Rows: ``passive``, ``skyhook``, ``groundhook``, ``hybrid``, ``agent-no-road``, ``agent-estimated-road``,
+``agent-true-road``; conditions: classes B and C at 60 km/h plus a speed sweep (30–100 km/h). Metrics per
+condition (mean over episodes, the first :data:`WARMUP_S` seconds of each dropped):
+
+* ``wk_rms_heave`` — ISO 2631-1 Wk-weighted RMS heave acceleration [m/s²] (:mod:`agents.comfort`);
+* ``rms_pitch_acc`` [rad/s²];
+* ``rel_dyn_tire_load`` — RMS dynamic tire load / static load, over corners and time;
+* ``rms_travel_m`` — RMS suspension deflection over corners [m]; ``travel_hits`` — samples with any corner
+  beyond ±:data:`~agents.comfort.TRAVEL_LIMIT_M`;
+* ``mean_reward`` — the env's reward per step.
+
+Evaluation seeds: ``EVAL_SEED0 + 1000 · class_index + episode`` (:data:`EVAL_SEED0` = 10000; training uses
+seeds < 1000, controller tuning 0–3, policy selection 5000–5002): the same seed on two classes would give
+the same road rescaled, so each class gets its own roads.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .comfort import TRAVEL_LIMIT_M, wk_rms
+from .controllers import Controller, make_controller
+from .task import SCALES, make_task_env
+
+__all__ = [
+    "AGENT_ROWS",
+    "CONTROLLER_ROWS",
+    "EVAL_SEED0",
+    "POLICY_DIR",
+    "WARMUP_S",
+    "evaluate",
+    "run_episode",
+    "summarize",
+]
+
+EVAL_SEED0 = 10_000
+WARMUP_S = 1.0
+POLICY_DIR = Path(__file__).with_name("policies")
+CONTROLLER_ROWS = ("passive", "skyhook", "groundhook", "hybrid")
+AGENT_ROWS = {"agent-no-road": "none", "agent-estimated-road": "estimated", "agent-true-road": "true"}
+MAIN_CONDITIONS = (("B", 60.0), ("C", 60.0))
+SWEEP_SPEEDS = (30.0, 45.0, 80.0, 100.0)
+
+
+class _PolicyActor:
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        return self.model.predict(obs, deterministic=True)[0]
+
+    def reset(self) -> None:
+        pass
+
+
+def run_episode(actor: Any, env: Any, seed: int) -> dict[str, float]:
+    """One episode of ``actor`` (``act(obs, info)``) on ``env`` (a task env); returns its metrics."""
+    from road_env.vehicle import build_model
+
+    D = np.asarray(build_model("full").D)
+    w_tire = env.unwrapped.config.weights["tire_load"]
+    dt = env.unwrapped.config.dt
+    obs, info = env.reset(seed=seed)
+    actor.reset()
+    heave, pitch, tire, defl, rew = [], [], [], [], []
+    done = False
+    while not done:
+        obs, r, term, trunc, info = env.step(actor.act(obs, info))
+        done = term or trunc
+        base = obs[: len(SCALES)] * SCALES
+        heave.append(base[0])
+        pitch.append(base[2])
+        tire.append(info["reward_terms"]["tire_load"] / w_tire)
+        defl.append(D @ info["state"][:7])
+        rew.append(r)
+    k0 = round(WARMUP_S / dt)
+    defl_a = np.asarray(defl)[k0:]
+    return {
+        "wk_rms_heave": wk_rms(np.asarray(heave), dt, WARMUP_S),
+        "rms_pitch_acc": float(np.sqrt(np.mean(np.square(pitch[k0:])))),
+        "rel_dyn_tire_load": float(np.sqrt(np.mean(tire[k0:]))),
+        "rms_travel_m": float(np.sqrt(np.mean(defl_a**2))),
+        "travel_hits": int((np.abs(defl_a) > TRAVEL_LIMIT_M).any(axis=1).sum()),
+        "mean_reward": float(np.mean(rew)),
+    }
+
+
+def _actors(policy_dir: Path, rows: Sequence[str]) -> dict[str, tuple[Any, str, str | None]]:
+    out: dict[str, tuple[Any, str, str | None]] = {}
+    for name in rows:
+        if name in CONTROLLER_ROWS:
+            out[name] = (make_controller(name), "none", None)
+        elif name in AGENT_ROWS:
+            road = AGENT_ROWS[name]
+            path = policy_dir / f"sac_{road}.zip"
+            if not path.exists():
+                warnings.warn(f"no policy {path}; skipping {name}", stacklevel=3)
+                continue
+            from .train import load_policy, policy_info
+
+            out[name] = (_PolicyActor(load_policy(path)), road, policy_info(path).get("residual"))
+        else:
+            raise ValueError(f"unknown row {name!r}; choose from {[*CONTROLLER_ROWS, *AGENT_ROWS]}")
+    return out
+
+
+def evaluate(
+    *,
+    quick: bool = False,
+    rows: Sequence[str] | None = None,
+    n_episodes: int | None = None,
+    policy_dir: str | Path = POLICY_DIR,
+    conditions: Sequence[tuple[str, float]] | None = None,
+    sweep: bool = True,
+    seed0: int = EVAL_SEED0,
+) -> list[dict[str, Any]]:
+    """Evaluate each row on each condition; returns one dict per (row, class, speed)."""
+    rows = list(rows or [*CONTROLLER_ROWS, *AGENT_ROWS])
+    n_ep = n_episodes or (1 if quick else 6)
+    conds = list(conditions or MAIN_CONDITIONS)
+    if sweep and conditions is None:
+        if quick:
+            conds += [("C", 30.0), ("C", 100.0)]
+        else:
+            conds += [(c, v) for c in ("B", "C") for v in SWEEP_SPEEDS]
+    actors = _actors(Path(policy_dir), rows)
+    results = []
+    for name, (actor, road, residual) in actors.items():
+        for cls, v in conds:
+            env = make_task_env(road, residual=residual, road_class=cls, speed_kmh=v)
+            base = seed0 + 1000 * "ABCDEFGH".index(cls)  # other roads per class (not one road rescaled)
+            eps = [run_episode(actor, env, base + i) for i in range(n_ep)]
+            env.close()
+            row = {"controller": name, "road_class": cls, "speed_kmh": v, "n_episodes": n_ep}
+            for key in eps[0]:
+                row[key] = float(np.mean([e[key] for e in eps]))
+            results.append(row)
+    return results
+
+
+def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per main condition: agent-estimated-road vs passive / skyhook and its share of the no-road→true gap."""
+    out = []
+    for cls, v in MAIN_CONDITIONS:
+        by = {r["controller"]: r for r in rows if r["road_class"] == cls and r["speed_kmh"] == v}
+        if "passive" not in by:
+            continue
+        p = by["passive"]
+        s = {"road_class": cls, "speed_kmh": v}
+        for name, r in by.items():
+            s[f"{name}_wk_vs_passive_%"] = 100 * (r["wk_rms_heave"] / p["wk_rms_heave"] - 1)
+            s[f"{name}_tire_vs_passive_%"] = 100 * (r["rel_dyn_tire_load"] / p["rel_dyn_tire_load"] - 1)
+        e, n, t = (by.get(k) for k in ("agent-estimated-road", "agent-no-road", "agent-true-road"))
+        if e and "skyhook" in by:
+            s["estimated_wk_vs_skyhook_%"] = 100 * (e["wk_rms_heave"] / by["skyhook"]["wk_rms_heave"] - 1)
+        if e and n and t:
+            gap = n["wk_rms_heave"] - t["wk_rms_heave"]
+            s["estimated_gap_captured_%"] = (
+                100 * (n["wk_rms_heave"] - e["wk_rms_heave"]) / gap if gap else float("nan")
+            )
+        out.append(s)
+    return out
+
+
+def tune_controllers(
+    seeds: Sequence[int] = (0, 1, 2, 3), conditions: Sequence[tuple[str, float]] = MAIN_CONDITIONS
+) -> dict[str, Any]:
+    """Grid search of the classical gains on training seeds (minimising mean Wk RMS heave; tire load no more
+    than 10 % above passive)."""
+
+    def score(ctrl: Controller) -> tuple[float, float]:
+        wk, tl = [], []
+        for cls, v in conditions:
+            env = make_task_env("none", road_class=cls, speed_kmh=v)
+            for s in seeds:
+                m = run_episode(ctrl, env, s)
+                wk.append(m["wk_rms_heave"])
+                tl.append(m["rel_dyn_tire_load"])
+        return float(np.mean(wk)), float(np.mean(tl))
+
+    t0 = time.perf_counter()
+    p_wk, p_tl = score(make_controller("passive"))
+    res: dict[str, Any] = {"passive": {"wk": p_wk, "tire": p_tl}}
+    grids = {
+        "skyhook": [{"c_sky": c} for c in (1000, 2000, 3000, 4000, 6000, 10000)],
+        "groundhook": [{"c_gnd": c} for c in (1000, 2000, 4000, 8000)],
+        "hybrid": [
+            {"c_sky": cs, "c_gnd": cg, "alpha": a}
+            for cs in (3000, 6000)
+            for cg in (2000, 4000)
+            for a in (0.5, 0.8)
+        ],
+    }
+    for name, grid in grids.items():
+        best = None
+        for g in grid:
+            wk, tl = score(make_controller(name, **g))
+            ok = tl <= 1.1 * p_tl
+            key = (not ok, wk if name != "groundhook" else tl)
+            if best is None or key < best[0]:
+                best = (key, g, wk, tl)
+        assert best is not None
+        res[name] = {"gains": best[1], "wk": best[2], "tire": best[3]}
+    res["seconds"] = time.perf_counter() - t0
+    return res
+
+
+def write_rows(path: str | Path, rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> None:
+    from road_env.cli import write_json_atomic
+
+    write_json_atomic(path, {"rows": rows, "summary": summary})

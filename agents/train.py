@@ -1,0 +1,179 @@
+"""SB3 training of the semi-active agents (SAC, PPO) with YAML hyperparameters, progress bar, periodic atomic
+checkpoints and ``resume``.
+
+Hyperparameters: ``agents/config/<algo>.yaml``, one block per env id (rl-zoo style); ``overrides`` replace
+single keys. Checkpoints: ``<out>.ckpt.zip`` (model) and, for SAC, ``<out>.ckpt.replay.pkl`` (replay buffer),
+each written to a temporary file then renamed, every ``checkpoint_every`` steps; ``resume=True`` continues
+from them. The final policy is saved to ``<out>`` (atomically) with a JSON sidecar ``<out>.json`` (command
+settings, seed, steps, wall time).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from road_env.atomic import atomic_path
+
+from .task import ENV_ID, make_task_env
+
+__all__ = ["ALGOS", "CONFIG_DIR", "load_hyperparams", "load_policy", "train_agent"]
+
+CONFIG_DIR = Path(__file__).with_name("config")
+ALGOS = ("sac", "ppo")
+
+
+def load_hyperparams(algo: str, env_id: str = ENV_ID, overrides: dict[str, Any] | None = None) -> dict:
+    """Hyperparameters of ``algo`` for ``env_id`` from ``agents/config/<algo>.yaml`` (plus ``overrides``)."""
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; choose one of {ALGOS}")
+    table = yaml.safe_load((CONFIG_DIR / f"{algo}.yaml").read_text())
+    if env_id not in table:
+        raise ValueError(f"no {algo} hyperparameters for {env_id!r}; have {list(table)}")
+    hp = dict(table[env_id])
+    hp.update(overrides or {})
+    return hp
+
+
+def _algo_class(algo: str):
+    from stable_baselines3 import PPO, SAC
+
+    return {"sac": SAC, "ppo": PPO}[algo]
+
+
+def _atomic(save: Any, path: Path) -> None:
+    """Call ``save(tmp)`` on a temporary path in the same folder, then rename it to ``path`` (atomic)."""
+    with atomic_path(path, suffix=path.suffix) as tmp:
+        save(str(tmp))
+
+
+def _callback(total: int, ckpt: Path, every: int, progress: bool, algo: str):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _CB(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = None
+            if progress:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(total=total, initial=self.model.num_timesteps, unit="step", desc="train")
+            self.last = self.model.num_timesteps
+
+        def _on_step(self) -> bool:
+            n = self.model.num_timesteps
+            if self.bar is not None:
+                self.bar.update(n - self.bar.n)
+            if every and n - self.last >= every:
+                self.last = n
+                save_checkpoint(self.model, ckpt, algo)
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    return _CB()
+
+
+def save_checkpoint(model: Any, ckpt: Path, algo: str) -> None:
+    """Atomic checkpoint: model (and SAC replay buffer)."""
+    if algo == "sac":
+        _atomic(model.save_replay_buffer, ckpt.with_suffix(".replay.pkl"))
+    _atomic(model.save, ckpt)
+
+
+def train_agent(
+    out: str | os.PathLike[str],
+    *,
+    road: str = "none",
+    algo: str = "sac",
+    residual: str | None = None,
+    seed: int = 0,
+    timesteps: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    checkpoint_every: int = 10000,
+    resume: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Train one agent; returns the sidecar record (also written to ``<out>.json``)."""
+    from stable_baselines3.common.monitor import Monitor
+
+    torch.set_num_threads(1)
+    out = Path(out)
+    if out.suffix != ".zip":
+        out = out.with_suffix(".zip")
+    ckpt = out.with_name(out.stem + ".ckpt.zip")
+    hp = load_hyperparams(algo, ENV_ID, overrides)
+    total = int(timesteps if timesteps is not None else hp.pop("n_timesteps"))
+    hp.pop("n_timesteps", None)
+    policy = hp.pop("policy", "MlpPolicy")
+    hp_record = copy.deepcopy(hp)  # SB3 edits policy_kwargs in place
+    env = Monitor(make_task_env(road, residual=residual, **(env_kwargs or {})))
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    cls = _algo_class(algo)
+    t0 = time.perf_counter()
+    if resume and ckpt.exists():
+        model = cls.load(ckpt, env=env, device="cpu")
+        replay = ckpt.with_suffix(".replay.pkl")
+        if algo == "sac" and replay.exists():
+            model.load_replay_buffer(replay)
+        reset_num = False
+    else:
+        model = cls(policy, env, seed=seed, device="cpu", verbose=0, **hp)
+        reset_num = True
+    remaining = max(0, total - model.num_timesteps)
+    if remaining:
+        model.learn(
+            remaining,
+            callback=_callback(total, ckpt, checkpoint_every, progress, algo),
+            reset_num_timesteps=reset_num,
+        )
+    wall = time.perf_counter() - t0
+    _atomic(model.save, out)
+    record = {
+        "file": out.name,
+        "algo": algo,
+        "road": road,
+        "residual": residual,
+        "seed": seed,
+        "timesteps": int(model.num_timesteps),
+        "train_s": round(wall, 1),
+        "hyperparams": {**hp_record, "policy": policy},
+        "env_kwargs": env_kwargs or {},
+        "command": command,
+        "torch_threads": 1,
+    }
+    side = out.with_suffix(".json")
+    _atomic(lambda p: Path(p).write_text(json.dumps(record, indent=2, default=str) + "\n"), side)
+    env.close()
+    return record
+
+
+def policy_info(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The JSON sidecar of a saved policy (empty when there is none)."""
+    side = Path(path).with_suffix(".json")
+    if not side.exists():
+        import warnings
+
+        warnings.warn(f"{side} missing: policy settings (algo, residual controller) unknown", stacklevel=2)
+        return {}
+    return json.loads(side.read_text())
+
+
+def load_policy(path: str | os.PathLike[str], algo: str | None = None):
+    """Load a saved SB3 policy (algorithm from the JSON sidecar when not given)."""
+    path = Path(path)
+    if algo is None:
+        side = path.with_suffix(".json")
+        algo = json.loads(side.read_text())["algo"] if side.exists() else "sac"
+    return _algo_class(algo).load(path, device="cpu")

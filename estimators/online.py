@@ -1,0 +1,315 @@
+"""Streaming (step-by-step) form of the road estimators, vectorised over environments.
+
+Estimators' ``predict`` works on whole records; an observation wrapper needs one estimate per step. The
+protocol::
+
+    st = stepper(est, n_envs)          # or est.stepper(n_envs) where an estimator provides it
+    st.reset(mask=None)                # clear the state of all (or the masked) environments
+    r = st.step(u_k)                   # u_k: (n_envs, n_sensors) newest samples -> (n_envs,) newest estimate
+
+``step`` returns the estimate of the front-left road ``lag_s`` ago (``st.lag_steps`` samples before ``u_k``):
+for a record ``u`` fed sample by sample, the value returned at sample ``k`` equals ``est.predict(u)[k - L]``.
+
+Start of a record: the recursive estimators (Kalman, ARX, NARX) start exactly like ``predict`` (zero state,
+respectively NaN until their input taps exist, then the feedback initial value ``y_init_``). The FIR estimators
+(:class:`~estimators.window.WienerEstimator`, whose window is ~12 s) treat the time before the first sample as
+zero input — the car at rest, which is how every environment episode starts (static equilibrium) — so they are
+defined from the first step; they equal ``predict`` on the record preceded by ``W − 1`` zeros.
+
+Implemented: :class:`~estimators.kalman.KalmanRoadEstimator` (``x ← (I − KH) x + K y`` then ``x ← F x``),
+:class:`~estimators.window.WienerEstimator` (FIR over a ring buffer), :class:`~estimators.arx.ARXEstimator`,
+:class:`~estimators.narx.NARXEstimator` and :class:`~estimators.bp.BPEstimator` (ring buffers of delayed
+inputs and fed-back outputs and a NumPy forward pass). Anything else with ``predict`` gets
+:class:`SlidingWindowStepper` (recomputes ``predict`` over a window every step; slow, warns).
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Protocol
+
+import numpy as np
+import scipy.special
+
+__all__ = [
+    "ARXStepper",
+    "EstimatorStepper",
+    "FIRStepper",
+    "KalmanStepper",
+    "MLPStepper",
+    "SlidingWindowStepper",
+    "estimator_lag_steps",
+    "estimator_sensors",
+    "stepper",
+]
+
+
+class EstimatorStepper(Protocol):
+    """Streaming estimator state for ``n_envs`` environments."""
+
+    n_envs: int
+    n_sensors: int
+    lag_steps: int
+
+    def reset(self, mask: np.ndarray | None = None) -> None: ...
+
+    def step(self, u_k: np.ndarray) -> np.ndarray: ...
+
+
+def _mask_idx(mask: np.ndarray | None, n: int) -> np.ndarray | slice:
+    if mask is None:
+        return slice(None)
+    m = np.asarray(mask, dtype=bool)
+    if m.shape != (n,):
+        raise ValueError(f"mask must be a bool array of shape ({n},), got shape {m.shape}")
+    return m
+
+
+def _check_u(u_k: np.ndarray, n: int, m: int) -> np.ndarray:
+    u = np.asarray(u_k, dtype=np.float64)
+    if u.shape != (n, m):
+        raise ValueError(f"u_k must have shape (n_envs, n_sensors) = ({n}, {m}), got {u.shape}")
+    return u
+
+
+def estimator_sensors(est: Any) -> tuple[str, ...] | None:
+    """The channel names an estimator reads (None when it does not name them)."""
+    s = getattr(est, "sensors", None)
+    return None if s is None else tuple(s)
+
+
+def estimator_lag_steps(est: Any) -> int:
+    """Lag in samples (``lag_steps_`` of a fitted estimator, else ``round(lag_s / dt)``)."""
+    if hasattr(est, "lag_steps_"):
+        return int(est.lag_steps_)
+    lag_s = float(getattr(est, "lag_s", 0.0) or 0.0)
+    dt = float(getattr(est, "dt", None) or 0.01)
+    return round(lag_s / dt)
+
+
+# ------------------------------------------------------------------------------------------------- Kalman
+class KalmanStepper:
+    """Steady-state Kalman filter of :class:`~estimators.kalman.KalmanRoadEstimator`, one state per env."""
+
+    def __init__(self, est: Any, n_envs: int) -> None:
+        if not hasattr(est, "K_"):
+            est.fit()
+        if getattr(est, "smoother", False):
+            raise ValueError("a smoother (offline, non-causal) KalmanRoadEstimator has no streaming form")
+        self.n_envs, self.n_sensors = int(n_envs), len(est.sensors)
+        self.lag_steps = int(est.lag_steps_)
+        self.columns = np.asarray(est.columns_)
+        F, H, K = est.F_, est.H_, est.K_
+        n = F.shape[0]
+        self._IKH_T = np.ascontiguousarray((np.eye(n) - K @ H).T)
+        self._K_T = np.ascontiguousarray(K.T)
+        self._F_T = np.ascontiguousarray(F.T)
+        self._target = int(est.target_index_)
+        self._x = np.zeros((self.n_envs, n))  # prior x_{k|k-1}
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self._x[_mask_idx(mask, self.n_envs)] = 0.0
+
+    def step(self, u_k: np.ndarray) -> np.ndarray:
+        y = _check_u(u_k, self.n_envs, self.n_sensors)[:, self.columns]
+        post = self._x @ self._IKH_T + y @ self._K_T
+        self._x = post @ self._F_T
+        return post[:, self._target].copy()
+
+
+# ------------------------------------------------------------------------------------------------- FIR
+class FIRStepper:
+    """FIR estimators (:class:`~estimators.window.WienerEstimator`): ``ŷ = Σ_d s^d Σ_c Σ_j w[d,c,j] x_c[k−j]``.
+
+    A ring buffer written twice (at ``p`` and ``p + W``) keeps the newest ``W`` samples contiguous.
+    """
+
+    def __init__(self, est: Any, n_envs: int) -> None:
+        from .window import SPEED_CENTER, SPEED_HALF_RANGE
+
+        cols, speed_col, W, L = est._layout()
+        self.n_envs, self.n_sensors = int(n_envs), len(est.sensors)
+        self.lag_steps, self.W = int(L), int(W)
+        self.cols = np.asarray(cols)
+        self.speed_col = speed_col
+        self._s0, self._s1 = SPEED_CENTER, SPEED_HALF_RANGE
+        coef = np.asarray(est.coef_, dtype=np.float64)  # (deg+1, n_ch, W); tap j multiplies x[k - j]
+        self.deg = coef.shape[0] - 1
+        # buffer time axis runs oldest → newest, so reverse the taps; flattened (W, n_ch) per speed power
+        self._w = np.ascontiguousarray(coef[:, :, ::-1].transpose(0, 2, 1).reshape(self.deg + 1, -1))
+        n_ch = len(cols)
+        # time-major (2W, n_ch, n_envs): the window is one contiguous (W·n_ch, n_envs) block (a plain GEMV)
+        self._buf = np.zeros((2 * W, n_ch, self.n_envs))
+        self._p = 0
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self._buf[..., _mask_idx(mask, self.n_envs)] = 0.0
+
+    def step(self, u_k: np.ndarray) -> np.ndarray:
+        u = _check_u(u_k, self.n_envs, self.n_sensors)
+        x = u[:, self.cols].T
+        p, W = self._p, self.W
+        self._buf[p] = x
+        self._buf[p + W] = x
+        self._p = p = (p + 1) % W
+        win = self._buf[p : p + W].reshape(-1, self.n_envs)  # oldest … newest; a view, no copy
+        parts = self._w @ win  # (deg+1, n)
+        if self.deg == 0:
+            return parts[0]
+        s = (u[:, self.speed_col] - self._s0) / self._s1
+        return (parts * s[None, :] ** np.arange(self.deg + 1)[:, None]).sum(axis=0)
+
+
+# ------------------------------------------------------------------------------------------------- ARX
+class ARXStepper:
+    """:class:`~estimators.arx.ARXEstimator` closed loop: ``y_k = Σ b_d u[k−d] + c + Σ a_i y[k−i]``."""
+
+    def __init__(self, est: Any, n_envs: int) -> None:
+        est._check_is_fitted()
+        self.n_envs, self.n_sensors = int(n_envs), int(est.n_inputs_)
+        self.lag_steps = int(est.lag_steps_)
+        self.du = np.asarray(est._input_delays())
+        self.dy = np.asarray(est._feedback_delays())
+        self.k0 = int(self.du.max())
+        self.b = np.asarray(est.b_, dtype=np.float64)  # (n_du, n_in)
+        self.a = np.asarray(est.a_, dtype=np.float64)
+        self.c, self.y_init = float(est.c_), float(est.y_init_)
+        self._u = np.zeros((self.n_envs, self.k0 + 1, self.n_sensors))  # newest last
+        self._y = np.full((self.n_envs, int(self.dy.max())), self.y_init)  # newest last
+        self._k = np.zeros(self.n_envs, dtype=np.int64)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        i = _mask_idx(mask, self.n_envs)
+        self._u[i] = 0.0
+        self._y[i] = self.y_init
+        self._k[i] = 0
+
+    def step(self, u_k: np.ndarray) -> np.ndarray:
+        u = _check_u(u_k, self.n_envs, self.n_sensors)
+        self._u[:, :-1] = self._u[:, 1:]
+        self._u[:, -1] = u
+        taps = self._u[:, self.k0 - self.du]  # (n, n_du, n_in)
+        v = np.einsum("ndi,di->n", taps, self.b) + self.c
+        m = self._y.shape[1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            y = v + self._y[:, m - self.dy] @ self.a
+        ready = self._k >= self.k0
+        self._y[:, :-1] = self._y[:, 1:]
+        self._y[:, -1] = np.where(ready, y, self.y_init)
+        self._k += 1
+        return np.where(ready, y, np.nan)
+
+
+# ------------------------------------------------------------------------------------------------- NARX / BP
+class MLPStepper:
+    """:class:`~estimators.narx.NARXEstimator` / :class:`~estimators.bp.BPEstimator` closed loop in NumPy."""
+
+    def __init__(self, est: Any, n_envs: int) -> None:
+        est._check_is_fitted()
+        self.n_envs, self.n_sensors = int(n_envs), int(est.n_inputs_)
+        self.lag_steps = int(est.lag_steps_)
+        self.du = np.asarray(est._input_delays())
+        self.dy = np.asarray(est._feedback_delays(), dtype=np.int64)
+        self.k0 = int(self.du.max())
+        net = est.network_
+        n_layers = len(net) // 2
+        self._layers = [
+            (
+                net[f"layers.{i}.weight"].detach().numpy().astype(np.float64).T.copy(),
+                net[f"layers.{i}.bias"].detach().numpy().astype(np.float64).copy(),
+            )
+            for i in range(n_layers)
+        ]
+        n_u = len(self.du) * self.n_sensors
+        w0, b0 = self._layers[0]
+        self._w0u, self._w0y, self._b0 = w0[:n_u], w0[n_u:], b0
+        self._act = scipy.special.expit if est.activation == "logsig" else np.tanh
+        self._xs, self._ys = est.x_scaler_, est.y_scaler_
+        self.y_init = float(est.y_init_)  # scaled units
+        self._u = np.zeros((self.n_envs, self.k0 + 1, self.n_sensors))
+        self._y = np.full((self.n_envs, max(1, int(self.dy.max()) if self.dy.size else 1)), self.y_init)
+        self._k = np.zeros(self.n_envs, dtype=np.int64)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        i = _mask_idx(mask, self.n_envs)
+        self._u[i] = 0.0
+        self._y[i] = self.y_init
+        self._k[i] = 0
+
+    def step(self, u_k: np.ndarray) -> np.ndarray:
+        u = self._xs.transform(_check_u(u_k, self.n_envs, self.n_sensors))
+        self._u[:, :-1] = self._u[:, 1:]
+        self._u[:, -1] = u
+        x = self._u[:, self.k0 - self.du].reshape(self.n_envs, -1)  # delay-major
+        z = x @ self._w0u + self._b0
+        m = self._y.shape[1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            if self.dy.size:
+                z = z + self._y[:, m - self.dy] @ self._w0y
+            if len(self._layers) == 1:
+                out = z[:, 0]
+            else:
+                a = self._act(z)
+                for w, b in self._layers[1:-1]:
+                    a = self._act(a @ w + b)
+                w, b = self._layers[-1]
+                out = (a @ w + b)[:, 0]
+        ready = self._k >= self.k0
+        self._y[:, :-1] = self._y[:, 1:]
+        self._y[:, -1] = np.where(ready, out, self.y_init)
+        self._k += 1
+        return np.where(ready, self._ys.inverse_transform(out), np.nan)
+
+
+# ------------------------------------------------------------------------------------------------- fallback
+class SlidingWindowStepper:
+    """Any estimator with ``predict``: keeps the newest ``window`` samples and re-runs ``predict`` on them
+    every step (zero input before the first sample). Slow — O(window) per step and env."""
+
+    def __init__(self, est: Any, n_envs: int, n_sensors: int, window: int = 400) -> None:
+        warnings.warn(
+            f"{type(est).__name__} has no streaming form; RoadEstimate steps re-run predict over a "
+            f"{window}-sample window each step (slow)",
+            stacklevel=3,
+        )
+        self.est = est
+        self.n_envs, self.n_sensors = int(n_envs), int(n_sensors)
+        self.lag_steps = estimator_lag_steps(est)
+        self.window = max(int(window), self.lag_steps + 2)
+        self._buf = np.zeros((self.n_envs, self.window, self.n_sensors))
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self._buf[_mask_idx(mask, self.n_envs)] = 0.0
+
+    def step(self, u_k: np.ndarray) -> np.ndarray:
+        u = _check_u(u_k, self.n_envs, self.n_sensors)
+        self._buf[:, :-1] = self._buf[:, 1:]
+        self._buf[:, -1] = u
+        out = np.empty(self.n_envs)
+        for i in range(self.n_envs):
+            out[i] = np.asarray(self.est.predict(self._buf[i]))[self.window - 1 - self.lag_steps]
+        return out
+
+
+def stepper(est: Any, n_envs: int = 1, n_sensors: int | None = None) -> EstimatorStepper:
+    """The streaming form of ``est`` for ``n_envs`` environments (see the module docstring)."""
+    own = getattr(est, "stepper", None)
+    if callable(own):
+        return own(n_envs)
+    name = type(est).__name__
+    if name == "KalmanRoadEstimator":
+        return KalmanStepper(est, n_envs)
+    if name == "WienerEstimator" or (hasattr(est, "coef_") and hasattr(est, "_layout")):
+        return FIRStepper(est, n_envs)
+    if name == "ARXEstimator":
+        return ARXStepper(est, n_envs)
+    if hasattr(est, "network_") and hasattr(est, "x_scaler_"):
+        return MLPStepper(est, n_envs)
+    if not hasattr(est, "predict"):
+        raise TypeError(f"{name} has no predict(); cannot build a streaming estimator from it")
+    if n_sensors is None:
+        sensors = estimator_sensors(est)
+        if sensors is None:
+            raise ValueError(f"{name} does not name its sensors: pass n_sensors")
+        n_sensors = len(sensors)
+    return SlidingWindowStepper(est, n_envs, n_sensors)
