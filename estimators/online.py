@@ -160,22 +160,21 @@ class FIRStepper:
         return (parts * s[None, :] ** np.arange(self.deg + 1)[:, None]).sum(axis=0)
 
 
-# ------------------------------------------------------------------------------------------------- ARX
-class ARXStepper:
-    """:class:`~estimators.arx.ARXEstimator` closed loop: ``y_k = Σ b_d u[k−d] + c + Σ a_i y[k−i]``."""
+# ------------------------------------------------------------------------------------------ tapped delays
+class _TappedDelayStepper:
+    """Ring buffers shared by the tapped-delay estimators: the last ``max(input_delays)`` inputs and the last
+    ``max(feedback_delays)`` outputs fed back; outputs are NaN until every input tap exists."""
 
-    def __init__(self, est: Any, n_envs: int) -> None:
+    def __init__(self, est: Any, n_envs: int, y_init: float) -> None:
         est._check_is_fitted()
         self.n_envs, self.n_sensors = int(n_envs), int(est.n_inputs_)
         self.lag_steps = int(est.lag_steps_)
         self.du = np.asarray(est._input_delays())
-        self.dy = np.asarray(est._feedback_delays())
+        self.dy = np.asarray(est._feedback_delays(), dtype=np.int64)
         self.k0 = int(self.du.max())
-        self.b = np.asarray(est.b_, dtype=np.float64)  # (n_du, n_in)
-        self.a = np.asarray(est.a_, dtype=np.float64)
-        self.c, self.y_init = float(est.c_), float(est.y_init_)
+        self.y_init = float(y_init)
         self._u = np.zeros((self.n_envs, self.k0 + 1, self.n_sensors))  # newest last
-        self._y = np.full((self.n_envs, int(self.dy.max())), self.y_init)  # newest last
+        self._y = np.full((self.n_envs, max(1, int(self.dy.max()) if self.dy.size else 1)), self.y_init)
         self._k = np.zeros(self.n_envs, dtype=np.int64)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -184,33 +183,42 @@ class ARXStepper:
         self._y[i] = self.y_init
         self._k[i] = 0
 
-    def step(self, u_k: np.ndarray) -> np.ndarray:
-        u = _check_u(u_k, self.n_envs, self.n_sensors)
+    def _push(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Store input ``u`` (n, n_in); return the input taps (n, n_du, n_in) and feedback taps (n, n_dy)."""
         self._u[:, :-1] = self._u[:, 1:]
         self._u[:, -1] = u
-        taps = self._u[:, self.k0 - self.du]  # (n, n_du, n_in)
-        v = np.einsum("ndi,di->n", taps, self.b) + self.c
-        m = self._y.shape[1]
-        with np.errstate(over="ignore", invalid="ignore"):
-            y = v + self._y[:, m - self.dy] @ self.a
+        return self._u[:, self.k0 - self.du], self._y[:, self._y.shape[1] - self.dy]
+
+    def _feed_back(self, out: np.ndarray) -> np.ndarray:
+        """Store output ``out`` (n,) for feedback; return it where defined, NaN before the first full tap."""
         ready = self._k >= self.k0
         self._y[:, :-1] = self._y[:, 1:]
-        self._y[:, -1] = np.where(ready, y, self.y_init)
+        self._y[:, -1] = np.where(ready, out, self.y_init)
         self._k += 1
-        return np.where(ready, y, np.nan)
+        return np.where(ready, out, np.nan)
 
 
-# ------------------------------------------------------------------------------------------------- NARX / BP
-class MLPStepper:
+class ARXStepper(_TappedDelayStepper):
+    """:class:`~estimators.arx.ARXEstimator` closed loop: ``y_k = Σ b_d u[k−d] + c + Σ a_i y[k−i]``."""
+
+    def __init__(self, est: Any, n_envs: int) -> None:
+        super().__init__(est, n_envs, est.y_init_)
+        self.b = np.asarray(est.b_, dtype=np.float64)  # (n_du, n_in)
+        self.a = np.asarray(est.a_, dtype=np.float64)
+        self.c = float(est.c_)
+
+    def step(self, u_k: np.ndarray) -> np.ndarray:
+        taps, fb = self._push(_check_u(u_k, self.n_envs, self.n_sensors))
+        with np.errstate(over="ignore", invalid="ignore"):
+            y = np.einsum("ndi,di->n", taps, self.b) + self.c + fb @ self.a
+        return self._feed_back(y)
+
+
+class MLPStepper(_TappedDelayStepper):
     """:class:`~estimators.narx.NARXEstimator` / :class:`~estimators.bp.BPEstimator` closed loop in NumPy."""
 
     def __init__(self, est: Any, n_envs: int) -> None:
-        est._check_is_fitted()
-        self.n_envs, self.n_sensors = int(n_envs), int(est.n_inputs_)
-        self.lag_steps = int(est.lag_steps_)
-        self.du = np.asarray(est._input_delays())
-        self.dy = np.asarray(est._feedback_delays(), dtype=np.int64)
-        self.k0 = int(self.du.max())
+        super().__init__(est, n_envs, est.y_init_)  # y_init in scaled units
         net = est.network_
         n_layers = len(net) // 2
         self._layers = [
@@ -225,27 +233,13 @@ class MLPStepper:
         self._w0u, self._w0y, self._b0 = w0[:n_u], w0[n_u:], b0
         self._act = scipy.special.expit if est.activation == "logsig" else np.tanh
         self._xs, self._ys = est.x_scaler_, est.y_scaler_
-        self.y_init = float(est.y_init_)  # scaled units
-        self._u = np.zeros((self.n_envs, self.k0 + 1, self.n_sensors))
-        self._y = np.full((self.n_envs, max(1, int(self.dy.max()) if self.dy.size else 1)), self.y_init)
-        self._k = np.zeros(self.n_envs, dtype=np.int64)
-
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        i = _mask_idx(mask, self.n_envs)
-        self._u[i] = 0.0
-        self._y[i] = self.y_init
-        self._k[i] = 0
 
     def step(self, u_k: np.ndarray) -> np.ndarray:
-        u = self._xs.transform(_check_u(u_k, self.n_envs, self.n_sensors))
-        self._u[:, :-1] = self._u[:, 1:]
-        self._u[:, -1] = u
-        x = self._u[:, self.k0 - self.du].reshape(self.n_envs, -1)  # delay-major
-        z = x @ self._w0u + self._b0
-        m = self._y.shape[1]
+        taps, fb = self._push(self._xs.transform(_check_u(u_k, self.n_envs, self.n_sensors)))
+        z = taps.reshape(self.n_envs, -1) @ self._w0u + self._b0  # delay-major
         with np.errstate(over="ignore", invalid="ignore"):
             if self.dy.size:
-                z = z + self._y[:, m - self.dy] @ self._w0y
+                z = z + fb @ self._w0y
             if len(self._layers) == 1:
                 out = z[:, 0]
             else:
@@ -254,11 +248,8 @@ class MLPStepper:
                     a = self._act(a @ w + b)
                 w, b = self._layers[-1]
                 out = (a @ w + b)[:, 0]
-        ready = self._k >= self.k0
-        self._y[:, :-1] = self._y[:, 1:]
-        self._y[:, -1] = np.where(ready, out, self.y_init)
-        self._k += 1
-        return np.where(ready, self._ys.inverse_transform(out), np.nan)
+        est = self._feed_back(out)
+        return np.where(np.isnan(est), np.nan, self._ys.inverse_transform(out))
 
 
 # ------------------------------------------------------------------------------------------------- fallback
