@@ -272,14 +272,12 @@ def simulate(
         _simulate_chunks(car, dss, gds, speeds, n_steps, dt, rng, band, road, Y, X)
 
     noise_std = np.zeros((n_records, len(channels)))
-    clean = np.empty((n_records, n_steps, len(channels)))
-    j = 0
-    for i, ch in enumerate(channels):
-        if ch == "speed":
-            clean[..., i] = speeds[:, None]
-        else:
-            clean[..., i] = Y[..., j]
-            j += 1
+    if "speed" in channels:
+        clean = np.empty((n_records, n_steps, len(channels)))
+        clean[..., [i for i, c in enumerate(channels) if c != "speed"]] = Y
+        clean[..., channels.index("speed")] = speeds[:, None]
+    else:
+        clean = Y
     if sensor_noise > 0 and phys:
         idx = [i for i, c in enumerate(channels) if c != "speed"]
         v_unique, inverse = np.unique(speeds, return_inverse=True)
