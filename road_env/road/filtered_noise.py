@@ -56,12 +56,9 @@ from scipy.special import k1
 from .iso8608 import (
     DEFAULT_BAND,
     N0,
-    as_gd_n0,
-    check_count,
-    check_dx,
     check_positive,
     check_rng,
-    validate_band,
+    check_synthesis_args,
 )
 
 __all__ = [
@@ -191,14 +188,9 @@ def filtered_white_noise(
     ndarray, shape (n_records, n_tracks, n_points)
         Elevations [m], zero-mean, stationary variance ``π·n0²·Gd(n0)/(2·n_lo)`` per sample.
     """
-    gd = as_gd_n0(gd_n0)
-    n_points = check_count("n_points", n_points, 2)
-    band = validate_band(band)
-    dx = check_dx(dx, band)
-    n_records = check_count("n_records", n_records)
-    if isinstance(n_tracks, bool) or n_tracks not in (1, 2):
-        raise ValueError(f"n_tracks must be 1 (left) or 2 (left, right), got {n_tracks!r}")
-    track = check_positive("track", track, "m")
+    gd, n_points, dx, band, n_records, n_tracks, track = check_synthesis_args(
+        gd_n0, n_points, dx, band, n_records, n_tracks, track
+    )
     rng = check_rng(rng)
 
     alpha = 2.0 * np.pi * band[0]  # shaping-filter pole [rad/m]

@@ -216,6 +216,20 @@ def check_count(name: str, value: Any, minimum: int = 1) -> int:
     return int(value)
 
 
+def check_synthesis_args(
+    gd_n0: Any, n_points: Any, dx: Any, band: Any, n_records: Any, n_tracks: Any, track: Any
+) -> tuple[float, int, float, tuple[float, float], int, int, float]:
+    """Validated ``(gd, n_points, dx, band, n_records, n_tracks, track)`` shared by the road synthesisers."""
+    gd = as_gd_n0(gd_n0)
+    n_points = check_count("n_points", n_points, 2)
+    band = validate_band(band)
+    dx = check_dx(dx, band)
+    n_records = check_count("n_records", n_records)
+    if isinstance(n_tracks, bool) or n_tracks not in (1, 2):
+        raise ValueError(f"n_tracks must be 1 (left) or 2 (left, right), got {n_tracks!r}")
+    return gd, n_points, dx, band, n_records, n_tracks, check_positive("track", track, "m")
+
+
 def check_rng(rng: Any) -> np.random.Generator:
     """The ``np.random.Generator`` all randomness comes from; anything else raises ``TypeError``."""
     if not isinstance(rng, np.random.Generator):

@@ -38,11 +38,8 @@ from numpy.typing import NDArray
 from .iso8608 import (
     DEFAULT_BAND,
     W,
-    as_gd_n0,
-    check_count,
-    check_dx,
-    check_positive,
     check_rng,
+    check_synthesis_args,
     check_w,
     coherence,
     psd_integral,
@@ -115,14 +112,9 @@ def synthesize_elevations(
     ndarray, shape (n_records, n_tracks, n_points)
         Elevations [m], zero-mean, variance ``∫_band Gd(n) dn`` per sample.
     """
-    gd = as_gd_n0(gd_n0)
-    n_points = check_count("n_points", n_points, 2)
-    band = validate_band(band)
-    dx = check_dx(dx, band)
-    n_records = check_count("n_records", n_records)
-    if isinstance(n_tracks, bool) or n_tracks not in (1, 2):
-        raise ValueError(f"n_tracks must be 1 (left) or 2 (left, right), got {n_tracks!r}")
-    track = check_positive("track", track, "m")
+    gd, n_points, dx, band, n_records, n_tracks, track = check_synthesis_args(
+        gd_n0, n_points, dx, band, n_records, n_tracks, track
+    )
     w = check_w(w)
     rng = check_rng(rng)
 
