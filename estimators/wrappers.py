@@ -426,9 +426,12 @@ class RoadEstimateVectorObservation(_RoadVectorBase):
         u = np.asarray(obs, np.float64)[:, self._cols]
         if mask is not None and not mask.all():  # partial reset: step only the reset sub-environments
             st = self._stepper
-            saved = _stepper_state(st, ~mask)
-            r = st.step(u)
-            _restore_stepper_state(st, ~mask, saved)
+            if hasattr(st, "step_reset"):  # its state has a shared clock (FIR rings): a masked step
+                r = st.step_reset(u, mask)
+            else:
+                saved = _stepper_state(st, ~mask)
+                r = st.step(u)
+                _restore_stepper_state(st, ~mask, saved)
         else:
             r = self._stepper.step(u)
         return np.where(np.isfinite(r), r, 0.0)
@@ -461,26 +464,13 @@ class TrueRoadVectorObservation(_RoadVectorBase):
 
 def _stepper_state(st: Any, mask: np.ndarray) -> dict[str, Any]:
     """Copy of the per-environment state arrays of a stepper (rows ``mask``)."""
-    saved: dict[str, Any] = {}
-    if hasattr(st, "_p"):  # FIR ring buffer (time-major, envs last) with a shared write position
-        p, W = st._p, st.W
-        saved["_fir"] = st._buf[p : p + W][..., mask].copy()  # the window in time order
-        return saved
-    for k, v in vars(st).items():
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == st.n_envs and k.startswith("_"):
-            saved[k] = v[mask].copy()
-    return saved
+    return {
+        k: v[mask].copy()
+        for k, v in vars(st).items()
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == st.n_envs and k.startswith("_")
+    }
 
 
 def _restore_stepper_state(st: Any, mask: np.ndarray, saved: dict[str, Any]) -> None:
-    if "_fir" in saved:
-        win = saved["_fir"]
-        W = st.W
-        ring = np.empty_like(win)
-        ring[(st._p + np.arange(W)) % W] = win
-        idx = np.flatnonzero(mask)
-        st._buf[:W, :, idx] = ring
-        st._buf[W:, :, idx] = ring
-        return
     for k, v in saved.items():
         getattr(st, k)[mask] = v

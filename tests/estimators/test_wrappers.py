@@ -119,7 +119,9 @@ def test_reset_clears_estimator_state(kind):
 
 @pytest.mark.parametrize("kind", ["estimate", "kalman", "true"])
 def test_vector_matches_single_across_autoreset(kind):
-    n, dur = 3, 0.3
+    # 1.5 s episodes: the shipped FIR's block-tied taps (older than ~1 s) and its look-aheads (every 1 s, on
+    # one clock for all sub-environments) take part, before and after the autoresets
+    n, dur = 3, 1.5
     T = round(dur / 0.01)
     kw = {**KW, "duration_s": dur}
     est = _kalman() if kind == "kalman" else None
@@ -158,23 +160,37 @@ def test_vector_matches_single_across_autoreset(kind):
         np.testing.assert_allclose(vobs[:, i], seq, rtol=1e-5, atol=1e-6)
 
 
-def test_vector_partial_reset_mask():
-    kw = {**KW, "duration_s": 1.0}
-    est = _kalman()
+@pytest.mark.parametrize("kind", ["kalman", "estimate"])
+def test_vector_partial_reset_mask(kind):
+    # the shipped FIR (kind "estimate") resets one sub-environment off its shared clock (step_reset); 130 steps
+    # before and after: its block-tied taps and look-aheads take part on both sides
+    kw = {**KW, "duration_s": 3.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        est = _kalman() if kind == "kalman" else RoadEstimateObservation(gym.make(ENV_ID, **kw)).estimator
     venv = RoadEstimateVectorObservation(
         gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", **kw), est, preview_s=0.05
     )
     venv.reset(seed=0)
     a = np.zeros((2, 4), np.float32)
-    for _ in range(10):
-        venv.step(a)
+    a[:, 0] = 0.5
+    before = [venv.step(a)[0] for _ in range(130)]
     obs, _ = venv.reset(seed=[None, 5], options={"reset_mask": np.array([False, True])})
+    np.testing.assert_array_equal(obs[0], before[-1][0])  # the other sub-environment did not step
     single = RoadEstimateObservation(gym.make(ENV_ID, **kw), est, preview_s=0.05)
     s0, _ = single.reset(seed=5)
     np.testing.assert_allclose(obs[1], s0, rtol=1e-6, atol=1e-7)
-    o1 = venv.step(a)[0]
-    s1 = single.step(a[1])[0]
-    np.testing.assert_allclose(o1[1], s1, rtol=1e-5, atol=1e-6)
+    # and env 0 goes on as if nothing happened: compare with a run without the partial reset
+    ref = RoadEstimateVectorObservation(
+        gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", **kw), est, preview_s=0.05
+    )
+    ref.reset(seed=0)
+    for _ in range(130):
+        ref.step(a)
+    for _ in range(130):
+        o1 = venv.step(a)[0]
+        np.testing.assert_allclose(o1[1], single.step(a[1])[0], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(o1[0], ref.step(a)[0][0], rtol=1e-5, atol=1e-6)
 
 
 def test_bad_sensors_raise():
