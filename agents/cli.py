@@ -12,7 +12,7 @@ import yaml
 
 from road_env.cli import Command, format_table
 
-from .task import ROAD_MODES
+from .task import ACTIONS, REWARDS, ROAD_MODES
 
 __all__ = ["COMMANDS"]
 
@@ -36,6 +36,15 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     p.add_argument(
         "--residual", default=None, choices=("skyhook", "hybrid"), help="act as a correction of a controller"
+    )
+    p.add_argument(
+        "--action",
+        default="damping",
+        choices=ACTIONS,
+        help="damping: the env's damping command (default); force: a damper force command (clipped-optimal)",
+    )
+    p.add_argument(
+        "--reward", default="wk", choices=REWARDS, help="wk: Wk-weighted heave cost (default); env: the env's"
     )
     p.add_argument("--timesteps", type=int, default=None, help="steps (default: n_timesteps of the YAML)")
     p.add_argument(
@@ -62,6 +71,8 @@ def _run_train(args: argparse.Namespace) -> int:
         algo=args.algo,
         seed=args.seed,
         residual=args.residual,
+        reward=args.reward,
+        action=args.action,
         timesteps=args.timesteps,
         overrides=overrides,
         checkpoint_every=args.checkpoint_every,
@@ -111,7 +122,7 @@ COMMANDS = [
     ),
     Command(
         "evaluate-agents",
-        "compare passive, skyhook, groundhook, hybrid and the shipped agents on held-out roads",
+        "compare passive, skyhook, groundhook, hybrid, the LQR oracle and the shipped agents on held-out roads",
         _configure_eval,
         _run_eval,
     ),

@@ -1,7 +1,8 @@
 """Held-out evaluation of the classical controllers and the SB3 agents on the semi-active task.
 
-Rows: ``passive``, ``skyhook``, ``groundhook``, ``hybrid``, ``agent-no-road``, ``agent-estimated-road``,
-``agent-true-road``; conditions: classes B and C at 60 km/h plus a speed sweep (30–100 km/h). Metrics per
+Rows: ``passive``, ``skyhook``, ``groundhook``, ``hybrid``, ``lqr-oracle`` (a reference, not realisable:
+clipped-optimal LQR from the true state and the road under all wheels, :mod:`agents.lqr`),
+``agent-no-road``, ``agent-estimated-road``, ``agent-true-road``; conditions: classes B and C at 60 km/h plus a speed sweep (30–100 km/h). Metrics per
 condition (mean over episodes, the first :data:`WARMUP_S` seconds of each dropped):
 
 * ``wk_rms_heave`` — ISO 2631-1 Wk-weighted RMS heave acceleration [m/s²] (:mod:`agents.comfort`);
@@ -35,8 +36,10 @@ __all__ = [
     "CONTROLLER_ROWS",
     "EVAL_SEED0",
     "POLICY_DIR",
+    "REFERENCE_ROWS",
     "WARMUP_S",
     "evaluate",
+    "load_agent",
     "run_episode",
     "summarize",
 ]
@@ -45,7 +48,9 @@ EVAL_SEED0 = 10_000
 WARMUP_S = 1.0
 POLICY_DIR = Path(__file__).with_name("policies")
 CONTROLLER_ROWS = ("passive", "skyhook", "groundhook", "hybrid")
+REFERENCE_ROWS = ("lqr-oracle",)
 AGENT_ROWS = {"agent-no-road": "none", "agent-estimated-road": "estimated", "agent-true-road": "true"}
+ALL_ROWS = (*CONTROLLER_ROWS, *REFERENCE_ROWS, *AGENT_ROWS)
 MAIN_CONDITIONS = (("B", 60.0), ("C", 60.0))
 SWEEP_SPEEDS = (30.0, 45.0, 80.0, 100.0)
 
@@ -93,22 +98,46 @@ def run_episode(actor: Any, env: Any, seed: int) -> dict[str, float]:
     }
 
 
-def _actors(policy_dir: Path, rows: Sequence[str]) -> dict[str, tuple[Any, str, str | None]]:
-    out: dict[str, tuple[Any, str, str | None]] = {}
+def load_agent(path: str | Path, road: str) -> tuple[Any, dict[str, Any]]:
+    """A saved policy as an actor (``act(obs, info)``, ``reset()``) and the :func:`~agents.task.make_task_env`
+    keywords it was trained with (road mode ``road``; residual, reward and action from its JSON sidecar)::
+
+        actor, task = load_agent(POLICY_DIR / "sac_estimated.zip", "estimated")
+        metrics = run_episode(actor, make_task_env(**task, road_class="C", speed_kmh=60.0), seed=0)
+    """
+    from .train import load_policy, policy_info
+
+    info = policy_info(path)
+    task = {
+        "road": road,
+        "residual": info.get("residual"),
+        "reward": info.get("reward", "env"),
+        "action": info.get("action", "damping"),
+    }
+    return _PolicyActor(load_policy(path)), task
+
+
+def _actors(policy_dir: Path, rows: Sequence[str]) -> dict[str, tuple[Any, dict[str, Any]]]:
+    """Per row: (actor, task keywords: road mode, residual controller, reward, action) — an agent's from its
+    JSON sidecar (sidecars written before the Wk reward and the force action existed lack those keys)."""
+    out: dict[str, tuple[Any, dict[str, Any]]] = {}
+    plain = {"road": "none", "residual": None, "reward": "wk", "action": "damping"}
     for name in rows:
         if name in CONTROLLER_ROWS:
-            out[name] = (make_controller(name), "none", None)
+            out[name] = (make_controller(name), plain)
+        elif name in REFERENCE_ROWS:
+            from .lqr import ClippedLQRController
+
+            out[name] = (ClippedLQRController(), plain)
         elif name in AGENT_ROWS:
             road = AGENT_ROWS[name]
             path = policy_dir / f"sac_{road}.zip"
             if not path.exists():
                 warnings.warn(f"no policy {path}; skipping {name}", stacklevel=3)
                 continue
-            from .train import load_policy, policy_info
-
-            out[name] = (_PolicyActor(load_policy(path)), road, policy_info(path).get("residual"))
+            out[name] = load_agent(path, road)
         else:
-            raise ValueError(f"unknown row {name!r}; choose from {[*CONTROLLER_ROWS, *AGENT_ROWS]}")
+            raise ValueError(f"unknown row {name!r}; choose from {list(ALL_ROWS)}")
     return out
 
 
@@ -123,7 +152,7 @@ def evaluate(
     seed0: int = EVAL_SEED0,
 ) -> list[dict[str, Any]]:
     """Evaluate each row on each condition; returns one dict per (row, class, speed)."""
-    rows = list(rows or [*CONTROLLER_ROWS, *AGENT_ROWS])
+    rows = list(rows or ALL_ROWS)
     n_ep = n_episodes or (1 if quick else 6)
     conds = list(conditions or MAIN_CONDITIONS)
     if sweep and conditions is None:
@@ -133,9 +162,9 @@ def evaluate(
             conds += [(c, v) for c in ("B", "C") for v in SWEEP_SPEEDS]
     actors = _actors(Path(policy_dir), rows)
     results = []
-    for name, (actor, road, residual) in actors.items():
+    for name, (actor, task) in actors.items():
         for cls, v in conds:
-            env = make_task_env(road, residual=residual, road_class=cls, speed_kmh=v)
+            env = make_task_env(**task, road_class=cls, speed_kmh=v)
             base = seed0 + 1000 * "ABCDEFGH".index(cls)  # other roads per class (not one road rescaled)
             eps = [run_episode(actor, env, base + i) for i in range(n_ep)]
             env.close()
@@ -155,12 +184,13 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         p = by["passive"]
         s = {"road_class": cls, "speed_kmh": v}
+        sky = by.get("skyhook")
         for name, r in by.items():
             s[f"{name}_wk_vs_passive_%"] = 100 * (r["wk_rms_heave"] / p["wk_rms_heave"] - 1)
             s[f"{name}_tire_vs_passive_%"] = 100 * (r["rel_dyn_tire_load"] / p["rel_dyn_tire_load"] - 1)
+            if sky is not None and name not in ("passive", "skyhook"):
+                s[f"{name}_wk_vs_skyhook_%"] = 100 * (r["wk_rms_heave"] / sky["wk_rms_heave"] - 1)
         e, n, t = (by.get(k) for k in ("agent-estimated-road", "agent-no-road", "agent-true-road"))
-        if e and "skyhook" in by:
-            s["estimated_wk_vs_skyhook_%"] = 100 * (e["wk_rms_heave"] / by["skyhook"]["wk_rms_heave"] - 1)
         if e and n and t:
             gap = n["wk_rms_heave"] - t["wk_rms_heave"]
             s["estimated_gap_captured_%"] = (

@@ -2,8 +2,9 @@
 
 Every agent and controller sees the same base observation of the env ``sensors`` :data:`SENSORS` —
 heave / roll / pitch acceleration (IMU), body vertical velocity at each corner (integrated corner
-accelerometers) and suspension velocity at each corner (differentiated travel sensors) — scaled by fixed
-factors (:data:`SCALES`). The road variants append (through :mod:`estimators.wrappers`):
+accelerometers), suspension velocity at each corner (differentiated travel sensors) and suspension
+deflection at each corner (the travel sensors) — scaled by fixed factors (:data:`SCALES`). The road
+variants append (through :mod:`estimators.wrappers`):
 
 * ``"none"``: nothing;
 * ``"estimated"``: :class:`~estimators.wrappers.RoadEstimateObservation` with the shipped default estimator
@@ -11,8 +12,15 @@ factors (:data:`SCALES`). The road variants append (through :mod:`estimators.wra
   the estimate (8 points) — what the rear axle is about to meet;
 * ``"true"``: :class:`~estimators.wrappers.TrueRoadObservation`, the same layout from the true road (oracle).
 
-Road values are divided by :data:`ROAD_SCALE`. Reward: the environment's documented cost (heave, pitch and roll
-accelerations, tire load, travel; default weights). Control: ``semi_active`` (damping 500–6000 N·s/m).
+Road values are divided by :data:`ROAD_SCALE`.
+
+Reward (``reward="wk"``, the default, :class:`WkComfortReward`): the environment's documented cost with its
+heave term replaced by the ISO 2631-1 **Wk-weighted** heave acceleration squared — the quantity the
+evaluation scores — computed online by the same digital filter as :func:`agents.comfort.wk_rms`; the
+filter's state (normalised) is appended to the observation so that the reward stays a function of what the
+agent sees. ``reward="env"`` keeps the env's own cost (unweighted heave acceleration). The other terms keep
+their default weights: pitch and roll acceleration (ISO factors), (dynamic / static tire load)² ×10, travel.
+Control: ``semi_active`` (damping 500–6000 N·s/m).
 """
 
 from __future__ import annotations
@@ -23,16 +31,21 @@ import gymnasium as gym
 import numpy as np
 
 import road_env  # noqa: F401  (registers the ids)
+from road_env.vehicle import build_model
 
 __all__ = [
+    "ACTIONS",
     "CORNERS",
     "ENV_ID",
+    "FORCE_SCALE_N",
+    "REWARDS",
     "ROAD_MODES",
     "ROAD_SCALE",
     "SCALES",
     "SENSORS",
     "ResidualAction",
     "ScaleObservation",
+    "WkComfortReward",
     "make_task_env",
     "task_env_kwargs",
 ]
@@ -45,12 +58,17 @@ SENSORS: tuple[str, ...] = (
     "pitch_acc",
     *tuple(f"body_vel_{c}" for c in CORNERS),
     *tuple(f"susp_vel_{c}" for c in CORNERS),
+    *tuple(f"susp_defl_{c}" for c in CORNERS),
 )
 #: Divisors of the base channels (about their RMS on class C at 60 km/h, passive car).
-SCALES = np.array([1.0, 1.5, 1.0] + [0.1] * 4 + [0.15] * 4, dtype=np.float32)
+SCALES = np.array([1.0, 1.5, 1.0] + [0.1] * 4 + [0.15] * 4 + [0.006] * 4, dtype=np.float32)
 #: Divisor of the appended road values [m].
 ROAD_SCALE = 0.02
 ROAD_MODES = ("none", "estimated", "true")
+REWARDS = ("wk", "env")
+ACTIONS = ("damping", "force")
+#: Force per unit agent action of a force-command residual [N] (about 2–3× the RMS damper force on class C).
+FORCE_SCALE_N = 1000.0
 N_PREVIEW = 8
 
 
@@ -67,15 +85,32 @@ def task_env_kwargs(road_class: Any = ("B", "C"), speed_kmh: Any = (30.0, 100.0)
 
 
 class ResidualAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """The agent's action is added to a classical controller's action: ``a = clip(a_ctrl + a_agent, −1, 1)``
-    (``a_agent = 0`` reproduces the controller). The controller reads the latest ``info["state"]``."""
+    """The agent's action corrects a classical controller's, as a damping or as a force command.
 
-    def __init__(self, env: gym.Env, controller: str = "skyhook") -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, controller=controller)
+    ``action="damping"``: ``a = clip(a_ctrl + a_agent, −1, 1)`` in the env's damping actions.
+    ``action="force"``: the agent commands a damper force correction ``Δf = F·a_agent`` (``F`` =
+    :data:`FORCE_SCALE_N` per corner) on top of the controller's damper force ``f_ctrl = −c_ctrl·v_rel``, and
+    the damper is set to realise the total as far as it can, ``c = clip(−(f_ctrl + Δf)/v_rel, c_min, c_max)``
+    (the clipped-optimal law; a policy linear in the state then is a clipped linear state feedback, which a
+    damping action can only express through the division by ``v_rel``). ``controller=None`` with a force
+    action has no base (``f_ctrl = 0``). In both, ``a_agent = 0`` reproduces the controller. The controller
+    and ``v_rel = D ż`` read the latest ``info["state"]``.
+    """
+
+    def __init__(self, env: gym.Env, controller: str | None = "skyhook", action: str = "damping") -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, controller=controller, action=action)
         gym.Wrapper.__init__(self, env)
-        from .controllers import make_controller
+        from .controllers import C_MAX, C_MIN, damping_to_action, make_controller
 
-        self.controller = make_controller(controller)
+        if action not in ACTIONS:
+            raise ValueError(f"action must be one of {ACTIONS}, got {action!r}")
+        if controller is None and action == "damping":
+            raise ValueError("a damping residual needs a controller; give controller= or action='force'")
+        self.controller = None if controller is None else make_controller(controller)
+        self.mode = action
+        self._to_action = damping_to_action
+        self._c_range = (C_MIN, C_MAX)
+        self._D = np.asarray(build_model("full").D)
         self._state = np.zeros(14)
 
     def reset(self, **kwargs: Any):
@@ -83,12 +118,85 @@ class ResidualAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._state = info["state"]
         return obs, info
 
+    def command(self, action: Any) -> np.ndarray:
+        """The env action (damping command in [−1, 1]) for the agent's ``action`` in the current state."""
+        a = np.asarray(action, dtype=np.float64)
+        info = {"state": self._state}
+        if self.mode == "damping":
+            return np.clip(self.controller.act(None, info) + a, -1.0, 1.0).astype(np.float32)
+        v_rel = self._D @ self._state[7:14]
+        c_ctrl = 0.0 if self.controller is None else self.controller.damping(self._state)
+        force = -c_ctrl * v_rel + FORCE_SCALE_N * a
+        safe = np.where(np.abs(v_rel) < 1e-9, 1e-9, v_rel)
+        return self._to_action(np.clip(-force / safe, *self._c_range))
+
     def step(self, action: Any):
-        a = np.asarray(action, dtype=np.float32)
-        total = np.clip(self.controller.act(None, {"state": self._state}) + a, -1.0, 1.0)
-        obs, r, term, trunc, info = self.env.step(total)
+        obs, r, term, trunc, info = self.env.step(self.command(action))
         self._state = info["state"]
         return obs, r, term, trunc, info
+
+
+class WkComfortReward(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Reward with the heave term Wk-weighted (ISO 2631-1), and the Wk filter's state appended to the observation.
+
+    The heave acceleration ``a`` is the observation's ``heave_acc`` channel (exact with ``sensor_noise=0``,
+    as in the task). The digital Wk filter (:func:`agents.comfort.wk_filter`) runs as a state-space system
+    ``s' = A s + B a``, ``w = C s + D a`` from rest at each reset; the reward is ``−(w_heave·w² + Σ other
+    terms)`` with the env's weights and ``info["reward_terms"]["heave_acc"]`` replaced by ``w_heave·w²``.
+    The appended state is divided by its stationary RMS for white unit input (the filter's controllability
+    Gramian) so that it is of order one. Observation: ``[env observation, s / σ_s]``.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        import scipy.linalg
+        import scipy.signal
+
+        from .comfort import wk_filter
+
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+        base = env.unwrapped
+        if "heave_acc" not in base.config.sensors:
+            raise ValueError(
+                f"WkComfortReward needs the 'heave_acc' sensor; the env has {base.config.sensors}"
+            )
+        self._i_heave = list(base.config.sensors).index("heave_acc")
+        self._w_heave = base.config.weights["heave_acc"]
+        a, b, c, d = scipy.signal.zpk2ss(*scipy.signal.sos2zpk(wk_filter(1.0 / base.config.dt)))
+        # scipy.signal has no stateful single-sample filter; one small mat-vec per step is cheapest.
+        gram = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
+        sigma = np.sqrt(np.maximum(np.diag(gram), 1e-30))
+        # work in the normalised coordinates s_n = s / σ: A_n = S⁻¹ A S, B_n = S⁻¹ B, C_n = C S
+        self._A = a * sigma[None, :] / sigma[:, None]
+        self._B = b[:, 0] / sigma
+        self._C = c[0] * sigma
+        self._D = float(d[0, 0])
+        self._s = np.zeros(len(sigma))
+        sp = env.observation_space
+        n = len(sigma)
+        self.observation_space = gym.spaces.Box(
+            np.concatenate([sp.low, np.full(n, -np.inf)]).astype(np.float32),
+            np.concatenate([sp.high, np.full(n, np.inf)]).astype(np.float32),
+            dtype=np.float32,
+        )
+
+    def _obs(self, obs: np.ndarray) -> np.ndarray:
+        return np.concatenate([obs, self._s]).astype(np.float32)
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._s = np.zeros_like(self._s)
+        return self._obs(obs), info
+
+    def step(self, action: Any):
+        obs, _, term, trunc, info = self.env.step(action)
+        acc = float(obs[self._i_heave])
+        w = float(self._C @ self._s) + self._D * acc
+        self._s = self._A @ self._s + self._B * acc
+        terms = dict(info["reward_terms"])
+        terms["heave_acc"] = self._w_heave * w * w
+        info = {**info, "reward_terms": terms, "wk_heave_acc": w}
+        return self._obs(obs), -float(sum(terms.values())), term, trunc, info
 
 
 class ScaleObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -106,15 +214,24 @@ class ScaleObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
 
 
 def make_task_env(
-    road: str = "none", estimator: Any = None, residual: str | None = None, **kwargs: Any
+    road: str = "none",
+    estimator: Any = None,
+    residual: str | None = None,
+    reward: str = "wk",
+    action: str = "damping",
+    **kwargs: Any,
 ) -> gym.Env:
     """The task environment for an agent with road information ``road`` in :data:`ROAD_MODES`;
-    ``residual="skyhook"`` makes the action a correction of that controller's (:class:`ResidualAction`)."""
+    ``residual="skyhook"`` makes the action a correction of that controller's (:class:`ResidualAction`);
+    ``reward`` in :data:`REWARDS` (``"wk"``: :class:`WkComfortReward`); ``action`` in :data:`ACTIONS`
+    (``"force"``: force-command residual, also without a controller)."""
     if road not in ROAD_MODES:
         raise ValueError(f"road must be one of {ROAD_MODES}, got {road!r}")
+    if reward not in REWARDS:
+        raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
     env = gym.make(ENV_ID, **task_env_kwargs(**kwargs))
-    if residual is not None:
-        env = ResidualAction(env, residual)
+    if residual is not None or action != "damping":
+        env = ResidualAction(env, residual, action)
     scales = SCALES
     if road != "none":
         from estimators.wrappers import RoadEstimateObservation, TrueRoadObservation
@@ -126,4 +243,7 @@ def make_task_env(
         extra = np.full(2 + N_PREVIEW, ROAD_SCALE, dtype=np.float32)
         extra[1] = 1.0  # the lag [s] stays as it is
         scales = np.concatenate([SCALES, extra])
+    if reward == "wk":
+        env = WkComfortReward(env)
+        scales = np.concatenate([scales, np.ones(env.observation_space.shape[0] - len(scales), np.float32)])
     return ScaleObservation(env, scales)

@@ -95,6 +95,8 @@ def train_agent(
     road: str = "none",
     algo: str = "sac",
     residual: str | None = None,
+    reward: str = "wk",
+    action: str = "damping",
     seed: int = 0,
     timesteps: int | None = None,
     overrides: dict[str, Any] | None = None,
@@ -117,7 +119,7 @@ def train_agent(
     hp.pop("n_timesteps", None)
     policy = hp.pop("policy", "MlpPolicy")
     hp_record = copy.deepcopy(hp)  # SB3 edits policy_kwargs in place
-    env = Monitor(make_task_env(road, residual=residual, **(env_kwargs or {})))
+    env = Monitor(make_task_env(road, residual=residual, reward=reward, action=action, **(env_kwargs or {})))
     env.reset(seed=seed)
     env.action_space.seed(seed)
     cls = _algo_class(algo)
@@ -145,6 +147,8 @@ def train_agent(
         "algo": algo,
         "road": road,
         "residual": residual,
+        "reward": reward,
+        "action": action,
         "seed": seed,
         "timesteps": int(model.num_timesteps),
         "train_s": round(wall, 1),

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.signal
 
-from agents.comfort import WK_TABLE, wk_analog_gain, wk_gain, wk_rms
+from agents.comfort import WK_TABLE, wk_analog_gain, wk_filter, wk_gain, wk_rms
 from agents.controllers import C_MAX, C_MIN, damping_to_action, make_controller
 from agents.evaluate import run_episode
 from agents.task import SENSORS, make_task_env
@@ -59,7 +60,8 @@ def test_wk_against_iso_table():
 
 def test_task_env_and_episode_metrics():
     env = make_task_env("none", road_class="B", speed_kmh=60.0, duration_s=2.0)
-    assert env.observation_space.shape == (len(SENSORS),)
+    assert env.observation_space.shape == (len(SENSORS) + N_WK,)
+    assert make_task_env("none", reward="env").observation_space.shape == (len(SENSORS),)
     m_p = run_episode(make_controller("passive"), env, 0)
     m_s = run_episode(make_controller("skyhook"), env, 0)
     for m in (m_p, m_s):
@@ -69,4 +71,76 @@ def test_task_env_and_episode_metrics():
     for road in ("estimated", "true"):
         e = make_task_env(road, duration_s=1.0)
         obs, _ = e.reset(seed=0)
-        assert obs.shape == (len(SENSORS) + 10,) and e.observation_space.contains(obs)
+        assert obs.shape == (len(SENSORS) + 10 + N_WK,) and e.observation_space.contains(obs)
+    with pytest.raises(ValueError, match="reward must be one of"):
+        make_task_env("none", reward="comfort")
+
+
+N_WK = 6  # states of the 100 Hz digital Wk filter appended by the Wk reward
+
+
+def test_wk_reward_matches_offline_filter_and_env_cost():
+    """Online Wk (state space) against scipy's sosfilt on the whole record, and the reward against the env's
+    own cost on the same episode: they differ exactly by the heave term, w_heave·(a² − w²)."""
+    kw = {"road_class": "C", "speed_kmh": 50.0, "duration_s": 3.0}
+    env_wk, env_raw = make_task_env("none", **kw), make_task_env("none", reward="env", **kw)
+    rng = np.random.default_rng(4)
+    o1, _ = env_wk.reset(seed=9)
+    o2, _ = env_raw.reset(seed=9)
+    heave, w_online, r_wk, r_raw = [], [], [], []
+    done = False
+    while not done:
+        a = rng.uniform(-1, 1, 4).astype(np.float32)
+        o1, r1, term, trunc, info = env_wk.step(a)
+        o2, r2, *_ = env_raw.step(a)
+        heave.append(o1[0])
+        w_online.append(info["wk_heave_acc"])
+        r_wk.append(r1)
+        r_raw.append(r2)
+        done = term or trunc
+    np.testing.assert_array_equal(o1[: len(SENSORS)], o2)
+    heave, w_online = np.array(heave, dtype=np.float64), np.array(w_online)
+    w_offline = scipy.signal.sosfilt(wk_filter(100.0), heave)
+    np.testing.assert_allclose(w_online, w_offline, rtol=1e-6, atol=1e-9 * np.abs(w_offline).max())
+    w_heave = env_wk.unwrapped.config.weights["heave_acc"]
+    np.testing.assert_allclose(
+        np.array(r_raw) - np.array(r_wk), w_heave * (w_online**2 - heave**2), atol=1e-5
+    )
+    assert np.abs(o1[len(SENSORS) :]).max() < 20  # normalised filter state
+
+
+def test_residual_force_action():
+    """Zero correction reproduces the controller; a force command is realised exactly where the damper can
+    produce it (c within range), else the damper saturates at the nearer end."""
+    from agents.task import FORCE_SCALE_N, ResidualAction
+
+    kw = {"road_class": "C", "speed_kmh": 60.0, "duration_s": 1.0}
+    sky = make_controller("skyhook")
+    env = make_task_env("none", residual="skyhook", action="force", **kw)
+    _, info = env.reset(seed=2)
+    res = next(w for w in _chain(env) if isinstance(w, ResidualAction))
+    D = make_controller("passive").D
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        state = info["state"]
+        np.testing.assert_allclose(res.command(np.zeros(4)), sky.act(None, info), atol=1e-6)
+        a = rng.uniform(-1, 1, 4)
+        c = (res.command(a).astype(np.float64) + 1) / 2 * (C_MAX - C_MIN) + C_MIN
+        v_rel = D @ state[7:]
+        want = -(-sky.damping(state) * v_rel + FORCE_SCALE_N * a) / v_rel  # damping that gives the force
+        inside = (want > C_MIN + 1) & (want < C_MAX - 1)
+        np.testing.assert_allclose(c[inside], want[inside], rtol=1e-4)
+        np.testing.assert_allclose(c[~inside], np.clip(want[~inside], C_MIN, C_MAX), rtol=1e-4)
+        *_, info = env.step(a.astype(np.float32))
+    with pytest.raises(ValueError, match="action must be one of"):
+        make_task_env("none", action="torque")
+    with pytest.raises(ValueError, match="needs a controller"):
+        ResidualAction(make_task_env("none", reward="env"), None, "damping")
+
+
+def _chain(env):
+    while True:
+        yield env
+        if not hasattr(env, "env"):
+            return
+        env = env.env
