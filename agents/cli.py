@@ -38,6 +38,12 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         "--residual", default=None, choices=("skyhook", "hybrid"), help="act as a correction of a controller"
     )
     p.add_argument(
+        "--residual-scale",
+        type=float,
+        default=1.0,
+        help="multiplies the agent's correction (< 1 keeps it near the controller; default 1)",
+    )
+    p.add_argument(
         "--action",
         default="damping",
         choices=ACTIONS,
@@ -73,6 +79,7 @@ def _run_train(args: argparse.Namespace) -> int:
         residual=args.residual,
         reward=args.reward,
         action=args.action,
+        residual_scale=args.residual_scale,
         timesteps=args.timesteps,
         overrides=overrides,
         checkpoint_every=args.checkpoint_every,

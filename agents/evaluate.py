@@ -113,6 +113,7 @@ def load_agent(path: str | Path, road: str) -> tuple[Any, dict[str, Any]]:
         "residual": info.get("residual"),
         "reward": info.get("reward", "env"),
         "action": info.get("action", "damping"),
+        "residual_scale": info.get("residual_scale", 1.0),
     }
     return _PolicyActor(load_policy(path)), task
 
@@ -192,9 +193,12 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 s[f"{name}_wk_vs_skyhook_%"] = 100 * (r["wk_rms_heave"] / sky["wk_rms_heave"] - 1)
         e, n, t = (by.get(k) for k in ("agent-estimated-road", "agent-no-road", "agent-true-road"))
         if e and n and t:
+            # the share of the no-road → true-road gain the estimated road captures; undefined (NaN) when the
+            # true road gives no gain, where a ratio of two negative differences would read as a success
             gap = n["wk_rms_heave"] - t["wk_rms_heave"]
+            s["true_road_wk_gain_%"] = 100 * gap / n["wk_rms_heave"]
             s["estimated_gap_captured_%"] = (
-                100 * (n["wk_rms_heave"] - e["wk_rms_heave"]) / gap if gap else float("nan")
+                100 * (n["wk_rms_heave"] - e["wk_rms_heave"]) / gap if gap > 0 else float("nan")
             )
         out.append(s)
     return out

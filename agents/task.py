@@ -93,13 +93,20 @@ class ResidualAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the damper is set to realise the total as far as it can, ``c = clip(−(f_ctrl + Δf)/v_rel, c_min, c_max)``
     (the clipped-optimal law; a policy linear in the state then is a clipped linear state feedback, which a
     damping action can only express through the division by ``v_rel``). ``controller=None`` with a force
-    action has no base (``f_ctrl = 0``). In both, ``a_agent = 0`` reproduces the controller. The controller
-    and ``v_rel = D ż`` read the latest ``info["state"]``.
+    action has no base (``f_ctrl = 0``). In both, ``a_agent = 0`` reproduces the controller. ``scale``
+    (> 0) multiplies the agent's action first: a scale below 1 bounds how far the agent can move from the
+    controller (residual policy learning). The controller and ``v_rel = D ż`` read the latest
+    ``info["state"]``.
     """
 
-    def __init__(self, env: gym.Env, controller: str | None = "skyhook", action: str = "damping") -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, controller=controller, action=action)
+    def __init__(
+        self, env: gym.Env, controller: str | None = "skyhook", action: str = "damping", scale: float = 1.0
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, controller=controller, action=action, scale=scale)
         gym.Wrapper.__init__(self, env)
+        from road_env.validation import positive
+
+        self.scale = positive("scale", scale, "1")
         from .controllers import C_MAX, C_MIN, damping_to_action, make_controller
 
         if action not in ACTIONS:
@@ -120,7 +127,7 @@ class ResidualAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def command(self, action: Any) -> np.ndarray:
         """The env action (damping command in [−1, 1]) for the agent's ``action`` in the current state."""
-        a = np.asarray(action, dtype=np.float64)
+        a = self.scale * np.asarray(action, dtype=np.float64)
         info = {"state": self._state}
         if self.mode == "damping":
             return np.clip(self.controller.act(None, info) + a, -1.0, 1.0).astype(np.float32)
@@ -219,19 +226,21 @@ def make_task_env(
     residual: str | None = None,
     reward: str = "wk",
     action: str = "damping",
+    residual_scale: float = 1.0,
     **kwargs: Any,
 ) -> gym.Env:
     """The task environment for an agent with road information ``road`` in :data:`ROAD_MODES`;
     ``residual="skyhook"`` makes the action a correction of that controller's (:class:`ResidualAction`);
     ``reward`` in :data:`REWARDS` (``"wk"``: :class:`WkComfortReward`); ``action`` in :data:`ACTIONS`
-    (``"force"``: force-command residual, also without a controller)."""
+    (``"force"``: force-command residual, also without a controller); ``residual_scale`` bounds the
+    correction (:class:`ResidualAction` ``scale``)."""
     if road not in ROAD_MODES:
         raise ValueError(f"road must be one of {ROAD_MODES}, got {road!r}")
     if reward not in REWARDS:
         raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
     env = gym.make(ENV_ID, **task_env_kwargs(**kwargs))
     if residual is not None or action != "damping":
-        env = ResidualAction(env, residual, action)
+        env = ResidualAction(env, residual, action, residual_scale)
     scales = SCALES
     if road != "none":
         from estimators.wrappers import RoadEstimateObservation, TrueRoadObservation

@@ -97,6 +97,7 @@ def train_agent(
     residual: str | None = None,
     reward: str = "wk",
     action: str = "damping",
+    residual_scale: float = 1.0,
     seed: int = 0,
     timesteps: int | None = None,
     overrides: dict[str, Any] | None = None,
@@ -119,7 +120,16 @@ def train_agent(
     hp.pop("n_timesteps", None)
     policy = hp.pop("policy", "MlpPolicy")
     hp_record = copy.deepcopy(hp)  # SB3 edits policy_kwargs in place
-    env = Monitor(make_task_env(road, residual=residual, reward=reward, action=action, **(env_kwargs or {})))
+    env = Monitor(
+        make_task_env(
+            road,
+            residual=residual,
+            reward=reward,
+            action=action,
+            residual_scale=residual_scale,
+            **(env_kwargs or {}),
+        )
+    )
     env.reset(seed=seed)
     env.action_space.seed(seed)
     cls = _algo_class(algo)
@@ -149,6 +159,7 @@ def train_agent(
         "residual": residual,
         "reward": reward,
         "action": action,
+        "residual_scale": residual_scale,
         "seed": seed,
         "timesteps": int(model.num_timesteps),
         "train_s": round(wall, 1),

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
+import numbers
 import os
 import sys
 from collections.abc import Callable, Iterable
@@ -31,11 +33,24 @@ class Command:
     run: Callable[[argparse.Namespace], int]
 
 
+def _strict(value: Any) -> Any:
+    """NaN / ±inf → None (strict JSON has no such numbers), recursively through dicts, lists and tuples."""
+    if isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral):
+        f = float(value)  # also NumPy floating scalars
+        return f if math.isfinite(f) else None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    return value
+
+
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (:mod:`road_env.atomic`); the folder is created if needed."""
+    """Write ``data`` as strict JSON to ``path`` atomically (:mod:`road_env.atomic`): non-finite numbers become
+    ``null``; the folder is created if needed."""
 
     def dump(fh: Any) -> None:
-        json.dump(data, fh, indent=2, default=float)
+        json.dump(_strict(data), fh, indent=2, default=float, allow_nan=False)
         fh.write("\n")
 
     atomic_write(path, dump, text=True)

@@ -1,6 +1,6 @@
 # SAC hyperparameters per env id (rl-zoo style). Keys are SB3 SAC keywords plus n_timesteps / policy.
 road_env/FullCar-v0:
-  n_timesteps: 150000
+  n_timesteps: 100000
   policy: MlpPolicy
   learning_rate: 0.001
   buffer_size: 100000

@@ -144,3 +144,38 @@ def _chain(env):
         if not hasattr(env, "env"):
             return
         env = env.env
+
+
+def test_residual_scale_bounds_the_correction():
+    from agents.task import ResidualAction
+
+    env = make_task_env("none", residual="skyhook", residual_scale=0.25, duration_s=0.5)
+    _, info = env.reset(seed=1)
+    res = next(w for w in _chain(env) if isinstance(w, ResidualAction))
+    a = np.array([1.0, -1.0, 0.5, 0.0])
+    base = make_controller("skyhook").act(None, info)
+    np.testing.assert_allclose(res.command(a), np.clip(base + 0.25 * a, -1, 1), atol=1e-6)
+    with pytest.raises(ValueError, match="scale"):
+        make_task_env("none", residual="skyhook", residual_scale=0.0)
+
+
+def test_summary_gap_share_is_undefined_without_a_true_road_gain():
+    from agents.evaluate import summarize
+
+    def rows(n, e, t):
+        base = {"road_class": "B", "speed_kmh": 60.0, "rel_dyn_tire_load": 0.1}
+        wk = {
+            "passive": 0.4,
+            "skyhook": 0.24,
+            "agent-no-road": n,
+            "agent-estimated-road": e,
+            "agent-true-road": t,
+        }
+        return [{**base, "controller": k, "wk_rms_heave": v} for k, v in wk.items()]
+
+    s = summarize(rows(0.25, 0.23, 0.21))[0]
+    assert s["estimated_gap_captured_%"] == pytest.approx(50.0)
+    assert s["true_road_wk_gain_%"] == pytest.approx(16.0)
+    assert s["agent-estimated-road_wk_vs_skyhook_%"] == pytest.approx(100 * (0.23 / 0.24 - 1))
+    s = summarize(rows(0.24, 0.25, 0.25))[0]  # the true road makes it worse: no share to speak of
+    assert np.isnan(s["estimated_gap_captured_%"]) and s["true_road_wk_gain_%"] < 0

@@ -54,3 +54,19 @@ def test_bound_prints_rmax(tmp_path):
     assert out.returncode == 0, out.stderr
     (row,) = json.loads(path.read_text())
     assert 0.96 < row["R_max_full"] < 0.98
+
+
+def test_json_is_strict(tmp_path):
+    import json
+
+    import numpy as np
+
+    from road_env.cli import write_json_atomic
+
+    path = tmp_path / "x.json"
+    write_json_atomic(
+        path, {"a": float("nan"), "b": [np.float32(1.5), np.float64("inf"), 3], "c": (True, "s")}
+    )
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a": None, "b": [1.5, None, 3], "c": [True, "s"]}
