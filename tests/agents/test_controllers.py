@@ -127,6 +127,7 @@ def test_residual_force_action():
         a = rng.uniform(-1, 1, 4)
         c = (res.command(a).astype(np.float64) + 1) / 2 * (C_MAX - C_MIN) + C_MIN
         v_rel = D @ state[7:]
+        v_rel = np.where(np.abs(v_rel) < 1e-9, 1e-9, v_rel)  # at rest (the first step) no damping gives force
         want = -(-sky.damping(state) * v_rel + FORCE_SCALE_N * a) / v_rel  # damping that gives the force
         inside = (want > C_MIN + 1) & (want < C_MAX - 1)
         np.testing.assert_allclose(c[inside], want[inside], rtol=1e-4)
