@@ -20,6 +20,7 @@ __all__ = [
     "TRAVEL_LIMIT_M",
     "WK_TABLE",
     "wk_analog_gain",
+    "wk_analog_tf",
     "wk_filter",
     "wk_gain",
     "wk_rms",
@@ -61,13 +62,19 @@ def _sections(include_lowpass: bool = True) -> list[tuple[np.ndarray, np.ndarray
     return secs
 
 
+def wk_analog_tf(include_lowpass: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(numerator, denominator) of the analog Wk weighting, polynomials in s (the sections multiplied)."""
+    num, den = np.array([1.0]), np.array([1.0])
+    for b, a, _ in _sections(include_lowpass):
+        num, den = np.polymul(num, b), np.polymul(den, a)
+    return num, den
+
+
 def wk_analog_gain(f: np.ndarray) -> np.ndarray:
     """|Wk(j2πf)| of the analog weighting."""
     s = 2j * np.pi * np.asarray(f, dtype=np.float64)
-    h = np.ones_like(s)
-    for b, a, _ in _sections():
-        h = h * np.polyval(b, s) / np.polyval(a, s)
-    return np.abs(h)
+    num, den = wk_analog_tf()
+    return np.abs(np.polyval(num, s) / np.polyval(den, s))
 
 
 def wk_filter(fs: float) -> np.ndarray:

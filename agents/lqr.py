@@ -34,7 +34,7 @@ import scipy.signal
 
 from road_env.vehicle import build_model, state_space
 
-from .comfort import _sections
+from .comfort import wk_analog_tf
 from .controllers import C_MAX, C_MIN, Controller, damping_to_action
 
 __all__ = [
@@ -68,10 +68,7 @@ FEEDBACK_GROUPS: dict[str, slice] = {
 
 def wk_state_space() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C, D) of the analog Wk weighting without its 100 Hz low-pass (input m/s², output m/s²)."""
-    num, den = np.array([1.0]), np.array([1.0])
-    for b, a, _ in _sections(include_lowpass=False):
-        num, den = np.polymul(num, b), np.polymul(den, a)
-    return scipy.signal.tf2ss(num, den)
+    return scipy.signal.tf2ss(*wk_analog_tf(include_lowpass=False))
 
 
 def lqr_gain(weights: dict[str, float] | None = None) -> np.ndarray:

@@ -31,7 +31,10 @@ import gymnasium as gym
 import numpy as np
 
 import road_env  # noqa: F401  (registers the ids)
+from road_env.validation import positive
 from road_env.vehicle import build_model
+
+from .controllers import C_MAX, C_MIN, damping_to_action, make_controller
 
 __all__ = [
     "ACTIONS",
@@ -104,19 +107,13 @@ class ResidualAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, controller=controller, action=action, scale=scale)
         gym.Wrapper.__init__(self, env)
-        from road_env.validation import positive
-
         self.scale = positive("scale", scale, "1")
-        from .controllers import C_MAX, C_MIN, damping_to_action, make_controller
-
         if action not in ACTIONS:
             raise ValueError(f"action must be one of {ACTIONS}, got {action!r}")
         if controller is None and action == "damping":
             raise ValueError("a damping residual needs a controller; give controller= or action='force'")
         self.controller = None if controller is None else make_controller(controller)
         self.mode = action
-        self._to_action = damping_to_action
-        self._c_range = (C_MIN, C_MAX)
         self._D = np.asarray(build_model("full").D)
         self._state = np.zeros(14)
 
@@ -135,7 +132,7 @@ class ResidualAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
         c_ctrl = 0.0 if self.controller is None else self.controller.damping(self._state)
         force = -c_ctrl * v_rel + FORCE_SCALE_N * a
         safe = np.where(np.abs(v_rel) < 1e-9, 1e-9, v_rel)
-        return self._to_action(np.clip(-force / safe, *self._c_range))
+        return damping_to_action(np.clip(-force / safe, C_MIN, C_MAX))
 
     def step(self, action: Any):
         obs, r, term, trunc, info = self.env.step(self.command(action))

@@ -118,14 +118,14 @@ def test_residual_force_action():
     sky = make_controller("skyhook")
     env = make_task_env("none", residual="skyhook", action="force", **kw)
     _, info = env.reset(seed=2)
-    res = next(w for w in _chain(env) if isinstance(w, ResidualAction))
+    command = env.get_wrapper_attr("command")  # ResidualAction.command, through the other wrappers
     D = make_controller("passive").D
     rng = np.random.default_rng(0)
     for _ in range(50):
         state = info["state"]
-        np.testing.assert_allclose(res.command(np.zeros(4)), sky.act(None, info), atol=1e-6)
+        np.testing.assert_allclose(command(np.zeros(4)), sky.act(None, info), atol=1e-6)
         a = rng.uniform(-1, 1, 4)
-        c = (res.command(a).astype(np.float64) + 1) / 2 * (C_MAX - C_MIN) + C_MIN
+        c = (command(a).astype(np.float64) + 1) / 2 * (C_MAX - C_MIN) + C_MIN
         v_rel = D @ state[7:]
         v_rel = np.where(np.abs(v_rel) < 1e-9, 1e-9, v_rel)  # at rest (the first step) no damping gives force
         want = -(-sky.damping(state) * v_rel + FORCE_SCALE_N * a) / v_rel  # damping that gives the force
@@ -139,23 +139,14 @@ def test_residual_force_action():
         ResidualAction(make_task_env("none", reward="env"), None, "damping")
 
 
-def _chain(env):
-    while True:
-        yield env
-        if not hasattr(env, "env"):
-            return
-        env = env.env
-
-
 def test_residual_scale_bounds_the_correction():
-    from agents.task import ResidualAction
 
     env = make_task_env("none", residual="skyhook", residual_scale=0.25, duration_s=0.5)
     _, info = env.reset(seed=1)
-    res = next(w for w in _chain(env) if isinstance(w, ResidualAction))
+    command = env.get_wrapper_attr("command")
     a = np.array([1.0, -1.0, 0.5, 0.0])
     base = make_controller("skyhook").act(None, info)
-    np.testing.assert_allclose(res.command(a), np.clip(base + 0.25 * a, -1, 1), atol=1e-6)
+    np.testing.assert_allclose(command(a), np.clip(base + 0.25 * a, -1, 1), atol=1e-6)
     with pytest.raises(ValueError, match="scale"):
         make_task_env("none", residual="skyhook", residual_scale=0.0)
 
