@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from estimators.app.cli import _run_reproduce
+from estimators.app.cmd_paper import _run_reproduce
 from estimators.evaluation import p1 as reproduce
 
 
