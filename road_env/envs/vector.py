@@ -129,7 +129,6 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._semi = p.control == "semi_active"
         nx, nc, no = p.n_x, p.n_c, p.n_obs
         self._nx, self._nc, self._no = nx, nc, no
-        self._X = np.zeros((n, nx))  # state of every sub-environment
         self._MxT, self._Mq0T, self._Mq1T, self._MfT = p.Mx.T, p.Mq0.T, p.Mq1.T, p.Mf.T
         self._DvT = p.Dv.T
         self._nl = p.nonlinear  # the nonlinear car's time loop, or None
@@ -150,10 +149,17 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._const = np.zeros((n, no))
         self._add_const = p.speed_index is not None
         # passive fast path (_step_passive), feature-major so that every array op runs along the
-        # sub-environments: [x_{k+1}; y_{k+1}] = [Mx Mq0 Mq1] [x_k; q_k; q_{k+1}]
-        self._M = np.hstack([p.Mx, p.Mq0, p.Mq1])
-        self._InT = np.empty((nx + 2 * nc, n))
-        self._WT = np.ascontiguousarray(p.W.T)
+        # sub-environments: [x_{k+1}; y_{k+1}] = [Mq0 Mq1 Mx] [q_k; q_{k+1}; x_k]. Two buffers of rows
+        # [road (2 n_c); state (n_x); outputs (n_out)] take turns: a step reads rows [:2 n_c + n_x] of one and
+        # its product lands in rows [2 n_c:] of the other, so the new state is already in place for the next
+        # step (no copies of the state between steps).
+        self._M = np.hstack([p.Mq0, p.Mq1, p.Mx])
+        self._bufs = (np.zeros((2 * nc + nx + p.n_out, n)), np.zeros((2 * nc + nx + p.n_out, n)))
+        self._cur = 0  # the buffer whose state rows hold the state (when self._X is their view)
+        self._xview = self._bufs[0][2 * nc : 2 * nc + nx].T
+        self._X = self._xview
+        # reward rows of the product → [terms; −cost]: the last row is the reward itself
+        self._WrT = np.ascontiguousarray(np.hstack([p.W[:, :-1], -p.W[:, -1:]]).T)
         self._lo, self._hi = p.obs_low[:, None].astype(float), p.obs_high[:, None].astype(float)
         self._cols = np.arange(n)
         self._all = np.ones(n, dtype=bool)
@@ -277,7 +283,9 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
         _, obs0 = self._start(idx, opts)
         self._prev_done[idx] = False
-        self._obs[idx] = obs0
+        obs = self._obs.copy()  # the last step returned self._obs itself: do not change it in place
+        obs[idx] = obs0
+        self._obs = obs
         self._sync()
         self._started = True
         info = self._info(mask, None, None)
@@ -382,43 +390,55 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def _step_passive(self, kc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """The passive step while every sub-environment is at step ``kc`` and none resets.
 
-        Feature-major: ``[x_{k+1}; y_{k+1}] = [Mx Mq0 Mq1] [x_k; q_k; q_{k+1}]`` as one product with the
-        sub-environments along the columns, so that every following array operation (offsets, clipping,
-        squares of the reward channels) runs along them; the state stays a transposed view.
+        Feature-major: ``[x_{k+1}; y_{k+1}] = [Mq0 Mq1 Mx] [q_k; q_{k+1}; x_k]`` as one product with the
+        sub-environments along the columns, from one buffer into the other (``__init__``), so that every
+        following array operation (offsets, clipping, squares of the reward channels) runs along them; the
+        state stays a transposed view of its buffer rows.
         """
-        nx, nc, no, n = self._nx, self._nc, self._no, self.num_envs
-        InT, Q = self._InT, self._Q
-        InT[:nx] = self._X.T
-        InT[nx : nx + nc] = Q[kc]
-        InT[nx + nc :] = Q[kc + 1]
-        ZT = mm(self._M, InT)
-        self._X = ZT[:nx].T
-        obsT = ZT[nx : nx + no]
+        nx, nc2, no, n = self._nx, 2 * self._nc, self._no, self.num_envs
+        src, dst = self._bufs[self._cur], self._bufs[1 - self._cur]
+        if self._X is not self._xview:  # the state was replaced (a reset or a step off this path)
+            src[nc2 : nc2 + nx] = self._X.T
+        Q = self._Q
+        src[:nc2] = Q[kc : kc + 2].reshape(nc2, n)  # q_k and q_{k+1}: one contiguous block of Q
+        mm(self._M, src[: nc2 + nx], out=dst[nc2:])
+        self._cur = 1 - self._cur
+        self._X = self._xview = dst[nc2 : nc2 + nx].T
+        obsT = dst[nc2 + nx : nc2 + nx + no]
         if self._noisy:
             obsT += self._O[kc + 1].T
         elif self._add_const:
             obsT += self._const.T
-        np.minimum(np.maximum(obsT, self._lo, out=obsT), self._hi, out=obsT)
+        np.clip(obsT, self._lo, self._hi, out=obsT)
         obs = obsT.T.astype(np.float32)
-        costT = self._WT @ np.square(ZT[nx + no :])
+        costT = self._WrT @ np.square(dst[nc2 + nx + no :])  # (terms + 1, n); last row: the reward
         k = kc + 1
         self._k += 1
         self._k_common = k
         truncated = np.full(n, k >= self.horizon)
         self._obs = obs
-        self._prev_done = truncated
-        info = self._info(self._all, Q[k].T.copy(order="K"), costT.T)
+        self._prev_done = truncated.copy()
+        info = self._info(self._all, Q[k].T.copy(order="K"), costT, feature_major=True)
         if self._next is not None:
             self._next.advance(k)
-        return obs.copy(), -costT[-1], np.zeros(n, dtype=bool), truncated.copy(), info
+        return obs, costT[-1], np.zeros(n, dtype=bool), truncated, info
 
-    def _info(self, mask: np.ndarray, road: np.ndarray | None, cost: np.ndarray | None) -> dict[str, Any]:
+    def _info(
+        self,
+        mask: np.ndarray,
+        road: np.ndarray | None,
+        cost: np.ndarray | None,
+        feature_major: bool = False,
+    ) -> dict[str, Any]:
         """Per-key arrays over the sub-environments (fresh arrays: nothing is shared with the environment).
 
-        On a step (``cost`` given) every sub-environment reports every key except ``reward_terms``, which only
-        those in ``mask`` (not just reset) report; on a reset, ``mask`` marks the sub-environments reset."""
+        On a step (``cost`` given: (n, n_terms + 1), or (n_terms + 1, n) if ``feature_major``) every
+        sub-environment reports every key except ``reward_terms``, which only those in ``mask`` (not just
+        reset) report; on a reset, ``mask`` marks the sub-environments reset. The boolean masks of one call
+        are rows of one allocation (each its own memory)."""
         n = self.num_envs
-        t = self._k * self.plant.dt
+        k_common = self._k_common
+        t = np.full(n, k_common * self.plant.dt) if k_common is not None else self._k * self.plant.dt
         if road is None:
             road = self._Q[self._k, :, self._cols]
         info: dict[str, Any] = {
@@ -427,22 +447,25 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "distance": self._speed * t,
             "speed": self._speed.copy(),
             "road_class": self._class.copy(),
-            "state": self._X.copy(
-                order="K"
-            ),  # the memory order of the state (a transposed view when passive)
+            "state": self._X.copy(order="K"),  # the memory order of the state (a transposed view when passive)
         }
         if self._nl is not None:
             info.update(self._nl.events(self._nl_state))
-        reports = np.ones(n, dtype=bool) if cost is not None else mask
-        for key in list(info):
-            info[f"_{key}"] = reports.copy()
+        keys = list(info)
+        terms = self.plant.reward_terms if cost is not None else ()
+        masks = np.empty((len(keys) + len(terms) + 1, n), dtype=bool)
+        masks[: len(keys)] = True if cost is not None else mask
+        masks[len(keys) :] = mask
+        for j, key in enumerate(keys):
+            info[f"_{key}"] = masks[j]
         if cost is not None:
-            terms: dict[str, np.ndarray] = {}
-            for j, name in enumerate(self.plant.reward_terms):
-                terms[name] = cost[:, j]  # views of this step's own cost array
-                terms[f"_{name}"] = mask.copy()
-            info["reward_terms"] = terms
-            info["_reward_terms"] = mask.copy()
+            rows = cost if feature_major else cost.T
+            out: dict[str, np.ndarray] = {}
+            for j, name in enumerate(terms):
+                out[name] = rows[j]  # views of this step's own cost array
+                out[f"_{name}"] = masks[len(keys) + j]
+            info["reward_terms"] = out
+            info["_reward_terms"] = masks[-1]
         return info
 
     # ------------------------------------------------------------------ rendering
