@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from threadpoolctl import ThreadpoolController
 
 from road_env.envs.config import (
     ACTIVE_MAX_FORCE,
@@ -66,7 +67,7 @@ from road_env.spectral import channel_rms
 from road_env.validation import SPEED_RANGE_KMH, check_memory, in_range
 from road_env.vehicle import SecondOrderModel, as_nonlinear, build_model, discretize, state_space
 
-__all__ = ["CHANNEL_RANGE", "RESET_OPTIONS", "Episode", "Plant", "channel_range", "mm"]
+__all__ = ["CHANNEL_RANGE", "RESET_OPTIONS", "Episode", "Plant", "blas_threads", "channel_range", "mm"]
 
 #: Largest m·n·k of one BLAS product: OpenBLAS runs a product single-threaded up to 2^18 (its default
 #: threshold) and multithreaded above; waking its threads between the small products of a step costs
@@ -99,13 +100,25 @@ CHANNEL_RANGE: dict[str, float] = {
 RESET_OPTIONS: tuple[str, ...] = ("road_class", "speed_kmh")
 
 
-def mm(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def blas_threads() -> int:
+    """The largest thread count of the loaded BLAS libraries (threadpoolctl; 1 if none is found)."""
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController().select(user_api="blas").lib_controllers
+    return max([c.get_num_threads() or 1 for c in _BLAS], default=1)
+
+
+_BLAS: list[Any] | None = None
+
+
+def mm(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None, split: bool = True) -> np.ndarray:
     """``a @ b`` for ``a`` (..., k) and ``b`` (k, n), split into row blocks small enough that BLAS stays on
     one thread (see ``_MAX_MNK``); the rows are computed exactly as by one product. ``out``: a C-contiguous
-    array of the result's shape to write into."""
+    array of the result's shape to write into. ``split=False``: one product (when BLAS runs on one thread
+    anyway, :func:`blas_threads`)."""
     k, n = b.shape
     m = a.size // k if k else 0
-    if m * k * n <= _MAX_MNK or a.ndim == 1:
+    if not split or m * k * n <= _MAX_MNK or a.ndim == 1:
         return a @ b if out is None else np.matmul(a, b, out=out)
     lead = a.shape[:-1]
     a2 = a.reshape(m, k)

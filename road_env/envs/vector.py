@@ -42,7 +42,7 @@ from gymnasium.vector.utils import batch_space
 
 from road_env.envs.config import EnvConfig
 from road_env.envs.episodes import sample_batch
-from road_env.envs.plant import Episode, Plant, mm
+from road_env.envs.plant import Episode, Plant, blas_threads, mm
 from road_env.envs.prefetch import EpisodePrefetch
 from road_env.validation import as_seed, check_memory, real_action
 
@@ -155,6 +155,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         # step (no copies of the state between steps).
         self._M = np.hstack([p.Mq0, p.Mq1, p.Mx])
         self._bufs = (np.zeros((2 * nc + nx + p.n_out, n)), np.zeros((2 * nc + nx + p.n_out, n)))
+        # split the step's product into single-thread blocks (while BLAS runs on several threads)
+        self._split = True
         self._cur = 0  # the buffer whose state rows hold the state (when self._X is their view)
         self._xview = self._bufs[0][2 * nc : 2 * nc + nx].T
         self._X = self._xview
@@ -230,6 +232,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         obs0 = p.clip_obs((y0[:, : self._no] + self._offset_at(0, idx)).astype(np.float32))
         self._X[idx] = x0
         self._k[idx] = 0
+        self._split = blas_threads() > 1  # checked once an episode
         if full:  # every sub-environment starts together: prepare their next episodes while they run
             O = self._On if self._noisy else None
             self._next = EpisodePrefetch(p, self._rngs, self._Qn, O, self.horizon)  # type: ignore[arg-type]
@@ -401,7 +404,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             src[nc2 : nc2 + nx] = self._X.T
         Q = self._Q
         src[:nc2] = Q[kc : kc + 2].reshape(nc2, n)  # q_k and q_{k+1}: one contiguous block of Q
-        mm(self._M, src[: nc2 + nx], out=dst[nc2:])
+        mm(self._M, src[: nc2 + nx], out=dst[nc2:], split=self._split)
         self._cur = 1 - self._cur
         self._X = self._xview = dst[nc2 : nc2 + nx].T
         obsT = dst[nc2 + nx : nc2 + nx + no]
@@ -447,7 +450,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "distance": self._speed * t,
             "speed": self._speed.copy(),
             "road_class": self._class.copy(),
-            "state": self._X.copy(order="K"),  # the memory order of the state (a transposed view when passive)
+            # the memory order of the state (a transposed view when passive)
+            "state": self._X.copy(order="K"),
         }
         if self._nl is not None:
             info.update(self._nl.events(self._nl_state))

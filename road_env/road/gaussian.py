@@ -25,6 +25,7 @@ consecutive normals, so the first ``m`` normals of a longer draw equal a draw of
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,19 +44,35 @@ _TWO_PI32 = np.float32(2.0 * math.pi)
 
 
 def polar_parts(
-    u: NDArray[np.float64], scale: NDArray[np.float32] | float | None = None
+    u: NDArray[np.float64],
+    scale: NDArray[np.float32] | float | None = None,
+    work: tuple[NDArray[Any], ...] | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """``(scale·r·cos θ, scale·r·sin θ)`` in float32 from uniform pairs ``u`` (..., 2): two independent N(0, 1)
-    arrays of shape ``u.shape[:-1]`` (times ``scale``, broadcasting against that shape)."""
-    r = np.subtract(1.0, u[..., 0])  # float64: exact near 0, ~1e-16 near 1 (ln(1 − u) ≈ −u stays accurate)
-    np.log(r, out=r)
-    r *= -2.0
-    r = np.sqrt(r, out=r).astype(np.float32)
+    arrays of shape ``u.shape[:-1]`` (times ``scale``, broadcasting against that shape).
+
+    ``work``: optional buffers of shape ``u.shape[:-1]`` — one float64 and three float32 ``(r, re, im)`` — that
+    the computation runs in (the same operations in the same order, so the same numbers); ``re`` and ``im``
+    are then the results."""
+    if work is None:
+        shape = u.shape[:-1]
+        work = (np.empty(shape), *(np.empty(shape, dtype=np.float32) for _ in range(3)))  # type: ignore[assignment]
+    r64, r, re, th = work  # type: ignore[misc]
+    # float64: exact near 0, ~1e-16 near 1 (ln(1 − u) ≈ −u stays accurate)
+    np.subtract(1.0, u[..., 0], out=r64)
+    np.log(r64, out=r64)
+    r64 *= -2.0
+    np.sqrt(r64, out=r64)
+    np.copyto(r, r64, casting="same_kind")  # rounded to float32
     if scale is not None:
         r *= scale
-    th = u[..., 1].astype(np.float32)
+    np.copyto(th, u[..., 1], casting="same_kind")
     th *= _TWO_PI32
-    return np.cos(th) * r, np.sin(th, out=th) * r
+    np.cos(th, out=re)
+    re *= r
+    np.sin(th, out=th)
+    th *= r
+    return re, th
 
 
 def complex_from_uniforms(u: NDArray[np.float64]) -> NDArray[np.complex128]:

@@ -47,6 +47,7 @@ from .psd import fit_class
 
 __all__ = [
     "SpeedPlan",
+    "SynthesisWork",
     "WheelGeometry",
     "corner_roads",
     "draw_uniforms",
@@ -173,35 +174,77 @@ def draw_uniforms(
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class SynthesisWork:
+    """Reusable work arrays for synthesising up to ``m`` records of one :class:`SpeedPlan`: uniforms ``u`` (m,
+    n_tracks, n_in, 2), the float64/float32 buffers of :func:`~road_env.road.gaussian.polar_parts` and the
+    coherence mix, half spectra ``spectra`` (m, n_c, n_bins) and roads ``roads`` (m, n_c, n_fft). Reusing them
+    keeps a synthesis free of allocations (fresh large arrays cost page faults, which dominated the
+    environments' resets while they step)."""
+
+    plan: SpeedPlan
+    u: NDArray[np.float64]
+    polar: tuple[NDArray[Any], ...]
+    mix: NDArray[np.float32]
+    spectra: NDArray[np.complex128]
+    roads: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, geometry: WheelGeometry, plan: SpeedPlan, m: int) -> SynthesisWork:
+        """Work arrays for up to ``m`` records."""
+        shape = (m, geometry.n_tracks, plan.n_in)
+        polar = (np.empty(shape), *(np.empty(shape, dtype=np.float32) for _ in range(3)))
+        return cls(
+            plan,
+            np.empty((*shape, 2)),
+            polar,
+            np.empty((m, plan.n_in), dtype=np.float32),
+            np.zeros((m, geometry.n_corners, plan.n_bins), dtype=np.complex128),
+            np.empty((m, geometry.n_corners, plan.n_fft)),
+        )
+
+    @property
+    def size(self) -> int:
+        """The most records it holds."""
+        return self.u.shape[0]
+
+
 def road_spectra(
     geometry: WheelGeometry,
     plan: SpeedPlan,
     u: NDArray[np.float64],
     gd: NDArray[np.float64],
     out: NDArray[np.complex128] | None = None,
+    work: SynthesisWork | None = None,
 ) -> NDArray[np.complex128]:
     """``rfft`` half spectra (n, n_c, n_bins) of the road under each corner from uniforms ``u`` (n, n_tracks,
-    n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given).
+    n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given, else into
+    ``work.spectra`` if ``work`` is given; ``work`` also holds the intermediate arrays).
 
     Each track's bin coefficients (the left track's own, the right one mixed with the left by the coherence)
     are formed in float32 (random numbers: their rounding is immaterial) and stored, as float64, in the spectra
     of the front corners; the rear corners get them delayed by ``wheelbase/v`` (exactly, in float64).
     """
     n, nt = u.shape[0], geometry.n_tracks
+    if out is None and work is not None:
+        out = work.spectra[:n]
     if out is None:
         out = np.zeros((n, geometry.n_corners, plan.n_bins), dtype=np.complex128)
     else:
         out[:, :, : plan.k0] = 0.0
         out[:, :, plan.k1 :] = 0.0
-    re, im = polar_parts(u, plan.std32)  # (n, n_tracks, n_in), for Gd(n0) = 1 m³
+    polar_work = None if work is None else tuple(b[:n] for b in work.polar)
+    re, im = polar_parts(u, plan.std32, polar_work)  # (n, n_tracks, n_in), for Gd(n0) = 1 m³
     root_gd = np.sqrt(np.asarray(gd, np.float32))[:, None, None]
     re *= root_gd
     im *= root_gd
     if nt == 2:
         g, r = plan.gamma.astype(np.float32), plan.rho.astype(np.float32)
+        mix = np.empty((n, plan.n_in), dtype=np.float32) if work is None else work.mix[:n]
         for part in (re, im):
             part[:, 1] *= r
-            part[:, 1] += g * part[:, 0]
+            np.multiply(g, part[:, 0], out=mix)
+            part[:, 1] += mix
     coef = track_coefficients(out, geometry, plan)
     coef.real, coef.imag = re, im
     for c, (t, rear) in enumerate(zip(geometry.corner_track, geometry.corner_rear, strict=True)):
