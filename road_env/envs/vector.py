@@ -47,12 +47,16 @@ from road_env.envs.prefetch import EpisodePrefetch
 from road_env.validation import as_seed, check_memory, real_action
 
 __all__ = [
+    "PRECISIONS",
     "FullCarVectorEnv",
     "HalfCarVectorEnv",
     "QuarterCarVectorEnv",
     "QuarterToFullCarVectorEnv",
     "RoadVectorEnv",
 ]
+
+#: Floating-point precisions of the passive step (``precision=``).
+PRECISIONS: tuple[str, ...] = ("float64", "float32")
 
 
 class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -61,7 +65,10 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     Keywords are the single environments' (see :class:`road_env.envs.FullCarEnv`) plus ``num_envs`` and
     ``max_episode_steps`` (episodes truncate after ``min(max_episode_steps, round(duration_s / dt))`` steps,
     exactly like a single environment under ``gymnasium.make``'s ``TimeLimit``). ``render_mode="rgb_array"``
-    renders every sub-environment.
+    renders every sub-environment. ``precision="float32"`` runs the passive step's product (state and outputs)
+    in float32: about twice as fast, off the float64 step by < 1e-4 of each channel's RMS (tested; roads and
+    noise unchanged, ``info["state"]`` and rewards still float64 arrays); the default ``"float64"`` agrees with
+    the single environment to rounding.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -76,8 +83,11 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        precision: str = "float64",
         **kwargs: Any,
     ) -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if self.MODEL is not None:
@@ -153,8 +163,10 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         # [road (2 n_c); state (n_x); outputs (n_out)] take turns: a step reads rows [:2 n_c + n_x] of one and
         # its product lands in rows [2 n_c:] of the other, so the new state is already in place for the next
         # step (no copies of the state between steps).
-        self._M = np.hstack([p.Mq0, p.Mq1, p.Mx])
-        self._bufs = (np.zeros((2 * nc + nx + p.n_out, n)), np.zeros((2 * nc + nx + p.n_out, n)))
+        dtype = np.dtype(precision)
+        self._M = np.hstack([p.Mq0, p.Mq1, p.Mx]).astype(dtype)
+        rows = 2 * nc + nx + p.n_out
+        self._bufs = (np.zeros((rows, n), dtype), np.zeros((rows, n), dtype))
         # split the step's product into single-thread blocks (while BLAS runs on several threads)
         self._split = True
         self._cur = 0  # the buffer whose state rows hold the state (when self._X is their view)
@@ -451,7 +463,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "speed": self._speed.copy(),
             "road_class": self._class.copy(),
             # the memory order of the state (a transposed view when passive)
-            "state": self._X.copy(order="K"),
+            "state": self._X.astype(np.float64, order="K"),  # a copy (float64 also in float32 precision)
         }
         if self._nl is not None:
             info.update(self._nl.events(self._nl_state))
@@ -531,7 +543,8 @@ class QuarterToFullCarVectorEnv(RoadVectorEnv):
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        precision: str = "float64",
         model: str = "full",
         **kwargs: Any,
     ) -> None:
-        super().__init__(num_envs, max_episode_steps, render_mode, model=model, **kwargs)
+        super().__init__(num_envs, max_episode_steps, render_mode, precision, model=model, **kwargs)
