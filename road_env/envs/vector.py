@@ -177,6 +177,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._lo, self._hi = p.obs_low[:, None].astype(float), p.obs_high[:, None].astype(float)
         self._cols = np.arange(n)
         self._all = np.ones(n, dtype=bool)
+        self._true, self._false = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # never handed out: copies
         self._k = np.zeros(n, dtype=np.int64)
         self._k_common: int | None = 0  # the common step index, or None when sub-environments differ
         self._speed = np.zeros(n)
@@ -318,7 +319,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         n, nc = self.num_envs, self._nc
         if self._passive:
             a = np.asarray(actions)
-            if a.shape != (n,) or a.dtype.kind not in "biuf" or a.any():
+            if a.shape != (n,) or a.dtype.kind not in "biuf" or np.count_nonzero(a):
                 raise ValueError(
                     f"passive mode takes the do-nothing action 0 for each of the {n} sub-environments "
                     f"(shape ({n},)), got {actions!r}"
@@ -337,7 +338,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
         done = self._prev_done
         kc = self._k_common
-        if self._passive and self._nl is None and kc is not None and not done.any():
+        if self._passive and self._nl is None and kc is not None and not np.count_nonzero(done):
             return self._step_passive(kc)
         reset_idx = np.flatnonzero(done)
         if reset_idx.size:
@@ -424,19 +425,19 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             obsT += self._O[kc + 1].T
         elif self._add_const:
             obsT += self._const.T
-        np.clip(obsT, self._lo, self._hi, out=obsT)
+        np.minimum(np.maximum(obsT, self._lo, out=obsT), self._hi, out=obsT)
         obs = obsT.T.astype(np.float32)
         costT = self._WrT @ np.square(dst[nc2 + nx + no :])  # (terms + 1, n); last row: the reward
         k = kc + 1
         self._k += 1
         self._k_common = k
-        truncated = np.full(n, k >= self.horizon)
+        truncated = (self._true if k >= self.horizon else self._false).copy()
         self._obs = obs
         self._prev_done = truncated.copy()
         info = self._info(self._all, Q[k].T.copy(order="K"), costT, feature_major=True)
         if self._next is not None:
             self._next.advance(k)
-        return obs, costT[-1], np.zeros(n, dtype=bool), truncated, info
+        return obs, costT[-1], self._false.copy(), truncated, info
 
     def _info(
         self,
@@ -453,7 +454,11 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         are rows of one allocation (each its own memory)."""
         n = self.num_envs
         k_common = self._k_common
-        t = np.full(n, k_common * self.plant.dt) if k_common is not None else self._k * self.plant.dt
+        if k_common is not None:
+            t = np.empty(n)
+            t.fill(k_common * self.plant.dt)
+        else:
+            t = self._k * self.plant.dt
         if road is None:
             road = self._Q[self._k, :, self._cols]
         info: dict[str, Any] = {
