@@ -42,6 +42,7 @@ from road_env.road.wheels import (
     profile_fit,
     profile_wheel_roads,
     road_spectra,
+    synthesis_work,
 )
 from road_env.spectral import channel_rms
 from road_env.spectral_sim import LinearResponse
@@ -209,12 +210,12 @@ def _simulate_chunks(
     solver = LinearResponse.build(dss, geo, n_steps, want_states=X is not None)
 
     def compute(sl: slice, groups: list) -> None:  # the arithmetic of one chunk (its draws are made)
-        spec_buf = np.zeros((sl.stop - sl.start, car.n_corners, n_fft // 2 + 1), dtype=np.complex128)
         for idx, plan, u in groups:
             rows = sl.start + idx
             whole = idx.size == sl.stop - sl.start  # one speed in the chunk: write into the outputs directly
             q = road[sl] if whole else np.empty((idx.size, *road.shape[1:]))
-            spectra = road_spectra(geo, plan, u, gds[rows], out=spec_buf[: idx.size])
+            work = synthesis_work(geo, n_fft, _CHUNK)  # this worker thread's buffers
+            spectra = road_spectra(geo, plan, u, gds[rows], work=work)
             corner_roads(spectra, n_fft, out=q)
             x0 = initial_state(car, q[:, :, 0])
             if solver is not None:

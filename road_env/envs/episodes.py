@@ -11,7 +11,6 @@ it is drawn alone (the single environment) or with a thousand others (the vector
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -21,13 +20,11 @@ import numpy as np
 from road_env.road import gd_n0
 from road_env.road.gaussian import keyed_generator, noise_key, standard_normals
 from road_env.road.wheels import (
-    SpeedPlan,
-    SynthesisWork,
-    WheelGeometry,
     corner_roads,
     profile_wheel_roads,
     road_spectra,
     speed_plan,
+    synthesis_work,
 )
 
 if TYPE_CHECKING:
@@ -52,18 +49,6 @@ class EpisodeDraws:
     noise_std: np.ndarray
     offset: np.ndarray | None
     const: np.ndarray
-
-
-_CACHE = threading.local()
-
-
-def _work(geometry: WheelGeometry, plan: SpeedPlan, m: int) -> SynthesisWork:
-    """This thread's work arrays for chunks of ``m`` environments at ``plan`` (the last ones are kept: an
-    environment that resets over and over at one speed allocates nothing)."""
-    work = getattr(_CACHE, "work", None)
-    if work is None or work.plan is not plan or work.size < m or work.spectra.shape[1] != geometry.n_corners:
-        work = _CACHE.work = SynthesisWork.of(geometry, plan, m)
-    return work
 
 
 def _write_time_major(Q: np.ndarray, cols: np.ndarray, roads: np.ndarray) -> None:
@@ -108,13 +93,14 @@ def sample_batch(
         dx = v * plant.dt
         n_fft = geo.fft_length(T1, np.array([dx]), plant.band)
         idx = np.array(members)
-        work = _work(geo, speed_plan(geo, dx, n_fft, plant.band), min(CHUNK, idx.size))
+        plan = speed_plan(geo, dx, n_fft, plant.band)
+        work = synthesis_work(geo, n_fft, min(CHUNK, idx.size))
         for c0 in range(0, idx.size, CHUNK):
             part = idx[c0 : c0 + CHUNK]
-            u = work.u[: part.size]
+            u = work.uniforms(plan, part.size)
             for slot, j in enumerate(part):  # each environment's uniforms from its own generator
                 rngs[j].random(out=u[slot])
-            spectra = road_spectra(geo, work.plan, u, gd[part], work=work)
+            spectra = road_spectra(geo, plan, u, gd[part], work=work)
             _write_time_major(Q, cols[part], corner_roads(spectra, n_fft, out=work.roads[: part.size]))
     return _finish(plant, rngs, drawn, speed, gd)
 

@@ -30,6 +30,7 @@ so the same draws give bit-identical roads batched or one at a time.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -56,6 +57,7 @@ __all__ = [
     "profile_wheel_roads",
     "road_spectra",
     "speed_plan",
+    "synthesis_work",
     "track_coefficients",
 ]
 
@@ -176,37 +178,72 @@ def draw_uniforms(
 
 @dataclass(frozen=True, eq=False)
 class SynthesisWork:
-    """Reusable work arrays for synthesising up to ``m`` records of one :class:`SpeedPlan`: uniforms ``u`` (m,
-    n_tracks, n_in, 2), the float64/float32 buffers of :func:`~road_env.road.gaussian.polar_parts` and the
-    coherence mix, half spectra ``spectra`` (m, n_c, n_bins) and roads ``roads`` (m, n_c, n_fft). Reusing them
-    keeps a synthesis free of allocations (fresh large arrays cost page faults, which dominated the
-    environments' resets while they step)."""
+    """Reusable work arrays for synthesising up to :attr:`size` records with FFT length :attr:`n_fft` (any
+    spacing): the uniforms, the float64/float32 buffers of :func:`~road_env.road.gaussian.polar_parts` and the
+    coherence mix (flat storage, viewed per plan by :meth:`uniforms`, :meth:`polar`, :meth:`mix`), half spectra
+    ``spectra`` (size, n_c, n_bins) and roads ``roads`` (size, n_c, n_fft). Reusing them keeps a synthesis free
+    of allocations (fresh large arrays cost page faults, which dominated the environments' resets while they
+    step)."""
 
-    plan: SpeedPlan
-    u: NDArray[np.float64]
-    polar: tuple[NDArray[Any], ...]
-    mix: NDArray[np.float32]
+    n_fft: int
+    n_tracks: int
+    _u: NDArray[np.float64]
+    _r64: NDArray[np.float64]
+    _f32: NDArray[np.float32]
     spectra: NDArray[np.complex128]
     roads: NDArray[np.float64]
 
     @classmethod
-    def of(cls, geometry: WheelGeometry, plan: SpeedPlan, m: int) -> SynthesisWork:
-        """Work arrays for up to ``m`` records."""
-        shape = (m, geometry.n_tracks, plan.n_in)
-        polar = (np.empty(shape), *(np.empty(shape, dtype=np.float32) for _ in range(3)))
+    def of(cls, geometry: WheelGeometry, n_fft: int, m: int) -> SynthesisWork:
+        """Work arrays for up to ``m`` records of FFT length ``n_fft``."""
+        cells = m * geometry.n_tracks * (n_fft // 2 + 1)  # at most n_bins in-band bins per track
         return cls(
-            plan,
-            np.empty((*shape, 2)),
-            polar,
-            np.empty((m, plan.n_in), dtype=np.float32),
-            np.zeros((m, geometry.n_corners, plan.n_bins), dtype=np.complex128),
-            np.empty((m, geometry.n_corners, plan.n_fft)),
+            n_fft,
+            geometry.n_tracks,
+            np.empty(2 * cells),
+            np.empty(cells),
+            np.empty((4, cells), dtype=np.float32),
+            np.zeros((m, geometry.n_corners, n_fft // 2 + 1), dtype=np.complex128),
+            np.empty((m, geometry.n_corners, n_fft)),
         )
 
     @property
     def size(self) -> int:
         """The most records it holds."""
-        return self.u.shape[0]
+        return self.spectra.shape[0]
+
+    def uniforms(self, plan: SpeedPlan, n: int) -> NDArray[np.float64]:
+        """A C-contiguous (n, n_tracks, n_in, 2) view for the uniforms of ``n`` records at ``plan``."""
+        shape = (n, self.n_tracks, plan.n_in, 2)
+        return self._u[: math.prod(shape)].reshape(shape)
+
+    def polar(self, plan: SpeedPlan, n: int) -> tuple[NDArray[Any], ...]:
+        """The four (n, n_tracks, n_in) buffers of :func:`~road_env.road.gaussian.polar_parts`."""
+        shape = (n, self.n_tracks, plan.n_in)
+        k = math.prod(shape)
+        return (self._r64[:k].reshape(shape), *(b[:k].reshape(shape) for b in self._f32[:3]))
+
+    def mix(self, plan: SpeedPlan, n: int) -> NDArray[np.float32]:
+        """A (n, n_in) float32 buffer for the coherence mix."""
+        return self._f32[3, : n * plan.n_in].reshape(n, plan.n_in)
+
+
+_WORK = threading.local()
+
+
+def synthesis_work(geometry: WheelGeometry, n_fft: int, m: int) -> SynthesisWork:
+    """This thread's :class:`SynthesisWork` for up to ``m`` records of FFT length ``n_fft``: the last one is
+    kept, so that repeated syntheses (environment resets, the chunks of a simulation) allocate nothing."""
+    work = getattr(_WORK, "work", None)
+    if (
+        work is None
+        or work.n_fft != n_fft
+        or work.size < m
+        or work.spectra.shape[1] != geometry.n_corners
+        or work.n_tracks != geometry.n_tracks
+    ):
+        work = _WORK.work = SynthesisWork.of(geometry, n_fft, m)
+    return work
 
 
 def road_spectra(
@@ -233,14 +270,14 @@ def road_spectra(
     else:
         out[:, :, : plan.k0] = 0.0
         out[:, :, plan.k1 :] = 0.0
-    polar_work = None if work is None else tuple(b[:n] for b in work.polar)
+    polar_work = None if work is None else work.polar(plan, n)
     re, im = polar_parts(u, plan.std32, polar_work)  # (n, n_tracks, n_in), for Gd(n0) = 1 m³
     root_gd = np.sqrt(np.asarray(gd, np.float32))[:, None, None]
     re *= root_gd
     im *= root_gd
     if nt == 2:
         g, r = plan.gamma.astype(np.float32), plan.rho.astype(np.float32)
-        mix = np.empty((n, plan.n_in), dtype=np.float32) if work is None else work.mix[:n]
+        mix = np.empty((n, plan.n_in), dtype=np.float32) if work is None else work.mix(plan, n)
         for part in (re, im):
             part[:, 1] *= r
             np.multiply(g, part[:, 0], out=mix)

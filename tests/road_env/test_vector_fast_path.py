@@ -16,14 +16,14 @@ from road_env.vehicle import build_model
 
 def test_synthesis_work_buffers_give_the_same_spectra_bit_for_bit():
     geo = WheelGeometry.of(build_model("full"))
-    plan = speed_plan(geo, 50 / 3.6 * 0.01, 1280)
-    work = SynthesisWork.of(geo, plan, 8)
-    for n, seed in ((8, 1), (3, 2), (8, 3)):  # reused, also for fewer records than it holds
+    work = SynthesisWork.of(geo, 1280, 8)
+    for n, seed, kmh in ((8, 1, 50), (3, 2, 50), (8, 3, 80)):  # reused: fewer records, another speed
+        plan = speed_plan(geo, kmh / 3.6 * 0.01, 1280)
         u = draw_uniforms(np.random.default_rng(seed), plan, 2, n)
         gd = np.linspace(1e-6, 256e-6, n)
         fresh = road_spectra(geo, plan, u, gd)
         np.testing.assert_array_equal(road_spectra(geo, plan, u, gd, work=work), fresh)
-        re, im = polar_parts(u, plan.std32, tuple(b[:n] for b in work.polar))
+        re, im = polar_parts(u, plan.std32, work.polar(plan, n))
         ref = polar_parts(u, plan.std32)
         np.testing.assert_array_equal(re, ref[0])
         np.testing.assert_array_equal(im, ref[1])
