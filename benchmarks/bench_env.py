@@ -12,6 +12,10 @@
   The next episodes are prepared while stepping (:mod:`road_env.envs.prefetch`): ``vec_autoreset_step_s`` is
   the step that autoresets all 1024 and ``vec_max_step_s`` the longest other step of the episode (the steps
   that prepare a chunk of next episodes), best of ``repeat``.
+* ``vec_vs_cartpole_vec_float32``: the same as ``vec_vs_cartpole_vec`` with ``precision="float32"`` (the passive
+  step's product in float32, within 1e-4 of each channel's RMS of the float64 default).
+* ``*_median`` figures: the median of the ``repeat`` ratios (each ratio from one interleaved pair of runs);
+  ``env_load_average_1min``: the machine's load when they were taken.
 * The same figures for the semi-active and active modes (``*_semi_active``, ``*_active``; their vector runs
   stay inside one episode).
 
@@ -23,6 +27,8 @@ Run: ``python benchmarks/bench_env.py`` (``--quick`` for a short run).
 
 from __future__ import annotations
 
+import os
+import statistics
 import sys
 import time
 from typing import Any
@@ -99,14 +105,25 @@ def bench_env_vs_cartpole(
 
 
 def bench_vec_vs_cartpole_vec(
-    num_envs: int = 1024, n_steps: int = 1300, repeat: int = 3, control: str = "passive", env_id: str = ENV_ID
+    num_envs: int = 1024,
+    n_steps: int = 1300,
+    repeat: int = 3,
+    control: str = "passive",
+    env_id: str = ENV_ID,
+    precision: str = "float64",
 ) -> dict[str, float]:
     """Native vector env steps/s (sub-environment steps) of ``env_id`` and of CartPole-v1 at ``num_envs``.
 
     ``n_steps`` > 1250 includes one autoreset of every car (1024 new roads); the step-only figure starts after
     the reset and stays inside one episode."""
     cart = gym.make_vec("CartPole-v1", num_envs=num_envs, vectorization_mode="vector_entry_point")
-    car = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", control=control)
+    car = gym.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        control=control,
+        precision=precision,
+    )
     rng = np.random.default_rng(0)
     cart_a = rng.integers(0, 2, num_envs)
     car_a = (
@@ -133,6 +150,7 @@ def bench_vec_vs_cartpole_vec(
         "vec_env_step_only_steps_per_s": max(car_step),
         "cartpole_vec_steps_per_s": best_cart,
         "vec_vs_cartpole_vec": max(car_r) / best_cart,
+        "vec_vs_cartpole_vec_median": statistics.median(c / p for c, p in zip(car_r, cart_r, strict=True)),
         "vec_step_only_vs_cartpole_vec": max(car_step) / best_cart,
         "vec_reset_s": min(car_reset),
         **(
@@ -149,6 +167,9 @@ def run(quick: bool = False) -> dict[str, float]:
     out: dict[str, float] = {}
     out.update(bench_env_vs_cartpole(steps, repeat))
     out.update(bench_vec_vs_cartpole_vec(1024, vec_steps, repeat))
+    f32 = bench_vec_vs_cartpole_vec(1024, vec_steps, repeat, precision="float32")
+    out["vec_vs_cartpole_vec_float32"] = f32["vec_vs_cartpole_vec"]
+    out["vec_vs_cartpole_vec_float32_median"] = f32["vec_vs_cartpole_vec_median"]
     for control in ("semi_active", "active"):
         single = bench_env_vs_cartpole(steps // 5, repeat, control=control)
         vec = bench_vec_vs_cartpole_vec(1024, vec_steps // 3, repeat, control=control)
@@ -156,6 +177,7 @@ def run(quick: bool = False) -> dict[str, float]:
         out[f"env_vs_cartpole_{control}"] = single["env_vs_cartpole"]
         out[f"vec_env_steps_per_s_{control}"] = vec["vec_env_steps_per_s"]
         out[f"vec_vs_cartpole_vec_{control}"] = vec["vec_vs_cartpole_vec"]
+    out["env_load_average_1min"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return out
 
 

@@ -104,7 +104,10 @@ def test_bench_quick(tmp_path):
     path = tmp_path / "bench.json"
     out = cli("bench", "--quick", "--json", str(path), timeout=600)
     assert out.returncode == 0, out.stderr
-    assert json.loads(path.read_text())
+    figures = json.loads(path.read_text())
+    for key in ("vec_vs_cartpole_vec", "vec_vs_cartpole_vec_float32", "env_vs_cartpole", "sim_samples_per_s",
+                "sim_flop_limit_samples_per_s", "sim_memory_limit_samples_per_s", "sim_method_flops"):  # fmt: skip
+        assert figures[key] > 0, key  # figures only: no time is asserted
 
 
 # ------------------------------------------------------------------------------------------------ estimate
