@@ -474,9 +474,12 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             info.update(self._nl.events(self._nl_state))
         keys = list(info)
         terms = self.plant.reward_terms if cost is not None else ()
-        masks = np.empty((len(keys) + len(terms) + 1, n), dtype=bool)
-        masks[: len(keys)] = True if cost is not None else mask
-        masks[len(keys) :] = mask
+        if cost is not None and mask is self._all:  # a step on which no sub-environment was reset
+            masks = np.ones((len(keys) + len(terms) + 1, n), dtype=bool)
+        else:
+            masks = np.empty((len(keys) + len(terms) + 1, n), dtype=bool)
+            masks[: len(keys)] = True if cost is not None else mask
+            masks[len(keys) :] = mask
         for j, key in enumerate(keys):
             info[f"_{key}"] = masks[j]
         if cost is not None:
