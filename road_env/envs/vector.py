@@ -169,9 +169,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._bufs = (np.zeros((rows, n), dtype), np.zeros((rows, n), dtype))
         # split the step's product into single-thread blocks (while BLAS runs on several threads)
         self._split = True
-        self._cur = 0  # the buffer whose state rows hold the state (when self._X is their view)
-        self._xview = self._bufs[0][2 * nc : 2 * nc + nx].T
-        self._X = self._xview
+        self._cur = 0  # the buffer whose state rows hold the state (when self._X is a view of them)
+        self._X = self._bufs[0][2 * nc : 2 * nc + nx].T  # a view of its buffer rows (see _step_passive)
         # reward rows of the product → [terms; −cost]: the last row is the reward itself
         self._WrT = np.ascontiguousarray(np.hstack([p.W[:, :-1], -p.W[:, -1:]]).T)
         self._lo, self._hi = p.obs_low[:, None].astype(float), p.obs_high[:, None].astype(float)
@@ -413,13 +412,13 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         """
         nx, nc2, no, n = self._nx, 2 * self._nc, self._no, self.num_envs
         src, dst = self._bufs[self._cur], self._bufs[1 - self._cur]
-        if self._X is not self._xview:  # the state was replaced (a reset or a step off this path)
+        if self._X.base is not src:  # not the view of src's rows: replaced (a step off this path, unpickling)
             src[nc2 : nc2 + nx] = self._X.T
         Q = self._Q
         src[:nc2] = Q[kc : kc + 2].reshape(nc2, n)  # q_k and q_{k+1}: one contiguous block of Q
         mm(self._M, src[: nc2 + nx], out=dst[nc2:], split=self._split)
         self._cur = 1 - self._cur
-        self._X = self._xview = dst[nc2 : nc2 + nx].T
+        self._X = dst[nc2 : nc2 + nx].T
         obsT = dst[nc2 + nx : nc2 + nx + no]
         if self._noisy:
             obsT += self._O[kc + 1].T

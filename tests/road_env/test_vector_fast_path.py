@@ -71,3 +71,23 @@ def test_step_arrays_are_fresh_and_masks_separate():
 def test_bad_precision_names_the_choices():
     with pytest.raises(ValueError, match=r"precision must be one of \['float64', 'float32'\], got 'half'"):
         gym.make_vec("road_env/FullCar-v0", num_envs=2, precision="half")
+
+
+def test_pickled_env_continues_identically_through_resets():
+    """The state lives in the step buffers; a copy made by pickling (whose views no longer share memory) must
+    still take a reset's new states, on the fast path (all reset) and off it (some reset)."""
+    import pickle
+
+    env = gym.make_vec("road_env/HalfCar-v0", num_envs=3, duration_s=0.2).unwrapped
+    env.reset(seed=4)
+    zero = np.zeros(3, dtype=np.int64)
+    for _ in range(5):
+        env.step(zero)
+    twin = pickle.loads(pickle.dumps(env))
+    runs = []
+    for e in (env, twin):
+        e.reset(seed=9)
+        out = [e.step(zero)[0] for _ in range(3)]
+        e.reset(seed=[None, 2, None], options={"reset_mask": np.array([False, True, False])})
+        runs.append(out + [e.step(zero)[0] for _ in range(3)])
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
