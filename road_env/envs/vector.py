@@ -173,7 +173,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._X = self._bufs[0][2 * nc : 2 * nc + nx].T  # a view of its buffer rows (see _step_passive)
         # reward rows of the product → [terms; −cost]: the last row is the reward itself
         self._WrT = np.ascontiguousarray(np.hstack([p.W[:, :-1], -p.W[:, -1:]]).T)
-        self._lo, self._hi = p.obs_low[:, None].astype(float), p.obs_high[:, None].astype(float)
+        self._lo, self._hi = p.obs_low[:, None].astype(dtype), p.obs_high[:, None].astype(dtype)
         self._cols = np.arange(n)
         self._all = np.ones(n, dtype=bool)
         self._true, self._false = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # never handed out: copies
