@@ -15,6 +15,8 @@
 * ``vec_vs_cartpole_vec_float32``: the same as ``vec_vs_cartpole_vec`` with ``precision="float32"`` (the passive
   step's product in float32, within 1e-4 of each channel's RMS of the float64 default).
 * ``*_median`` figures: the median of the ``repeat`` ratios (each ratio from one interleaved pair of runs);
+  ``*_cpu`` figures: the same median with each run timed by its thread's CPU time (``time.thread_time``), so
+  that time the scheduler gives to other processes on a shared machine counts for neither peer;
   ``env_load_average_1min``: the machine's load when they were taken.
 * The same figures for the semi-active and active modes (``*_semi_active``, ``*_active``; their vector runs
   stay inside one episode).
@@ -53,14 +55,22 @@ def _single_rate(env: gym.Env, actions: list[Any], seed: int) -> float:
 
 
 def _vector_rate(env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0) -> float:
+    return _vector_rates(env, actions, n_steps, seed, warmup)[0]
+
+
+def _vector_rates(
+    env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0
+) -> tuple[float, float]:
+    """Sub-environment steps per second of wall time and per second of this thread's CPU time."""
     env.reset(seed=seed)
     for _ in range(warmup):
         env.step(actions)
     step = env.step
-    t0 = time.perf_counter()
+    c0, t0 = time.thread_time(), time.perf_counter()
     for _ in range(n_steps):
         step(actions)
-    return n_steps * env.num_envs / (time.perf_counter() - t0)
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+    return n_steps * env.num_envs / wall, n_steps * env.num_envs / max(cpu, 1e-9)
 
 
 def _step_latencies(env: Any, actions: np.ndarray, horizon: int, seed: int) -> tuple[float, float]:
@@ -132,10 +142,13 @@ def bench_vec_vs_cartpole_vec(
         else rng.uniform(-1, 1, car.action_space.shape).astype(np.float32)
     )
     inside = min(n_steps, 1000)
-    cart_r, car_r, car_step, car_reset = [], [], [], []
+    cart_r, car_r, car_step, car_reset, cpu_ratio = [], [], [], [], []
     for r in range(repeat):
-        cart_r.append(_vector_rate(cart, cart_a, n_steps, r))
-        car_r.append(_vector_rate(car, car_a, n_steps, r))
+        cart_wall, cart_cpu = _vector_rates(cart, cart_a, n_steps, r)
+        car_wall, car_cpu = _vector_rates(car, car_a, n_steps, r)
+        cart_r.append(cart_wall)
+        car_r.append(car_wall)
+        cpu_ratio.append(car_cpu / cart_cpu)
         car_step.append(_vector_rate(car, car_a, inside, r, warmup=5))
         t0 = time.perf_counter()
         car.reset(seed=100 + r)
@@ -151,6 +164,7 @@ def bench_vec_vs_cartpole_vec(
         "cartpole_vec_steps_per_s": best_cart,
         "vec_vs_cartpole_vec": max(car_r) / best_cart,
         "vec_vs_cartpole_vec_median": statistics.median(c / p for c, p in zip(car_r, cart_r, strict=True)),
+        "vec_vs_cartpole_vec_cpu": statistics.median(cpu_ratio),
         "vec_step_only_vs_cartpole_vec": max(car_step) / best_cart,
         "vec_reset_s": min(car_reset),
         **(
@@ -170,6 +184,7 @@ def run(quick: bool = False) -> dict[str, float]:
     f32 = bench_vec_vs_cartpole_vec(1024, vec_steps, repeat, precision="float32")
     out["vec_vs_cartpole_vec_float32"] = f32["vec_vs_cartpole_vec"]
     out["vec_vs_cartpole_vec_float32_median"] = f32["vec_vs_cartpole_vec_median"]
+    out["vec_vs_cartpole_vec_float32_cpu"] = f32["vec_vs_cartpole_vec_cpu"]
     for control in ("semi_active", "active"):
         single = bench_env_vs_cartpole(steps // 5, repeat, control=control)
         vec = bench_vec_vs_cartpole_vec(1024, vec_steps // 3, repeat, control=control)
