@@ -177,6 +177,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._cols = np.arange(n)
         self._all = np.ones(n, dtype=bool)
         self._true, self._false = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # never handed out: copies
+        self._mask_names: dict[int, tuple[list[str], list[tuple[str, str]]]] = {}
         self._k = np.zeros(n, dtype=np.int64)
         self._k_common: int | None = 0  # the common step index, or None when sub-environments differ
         self._speed = np.zeros(n)
@@ -471,22 +472,26 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         }
         if self._nl is not None:
             info.update(self._nl.events(self._nl_state))
-        keys = list(info)
-        terms = self.plant.reward_terms if cost is not None else ()
+        names = self._mask_names.get(len(info))
+        if names is None:  # the mask keys of these info keys, and of the reward terms (built once)
+            terms = self.plant.reward_terms
+            names = self._mask_names[len(info)] = ([f"_{key}" for key in info], [(t, f"_{t}") for t in terms])
+        keys, terms = names
+        n_masks = len(keys) + (len(terms) + 1 if cost is not None else 0)
         if cost is not None and mask is self._all:  # a step on which no sub-environment was reset
-            masks = np.ones((len(keys) + len(terms) + 1, n), dtype=bool)
+            masks = np.ones((n_masks, n), dtype=bool)
         else:
-            masks = np.empty((len(keys) + len(terms) + 1, n), dtype=bool)
+            masks = np.empty((n_masks, n), dtype=bool)
             masks[: len(keys)] = True if cost is not None else mask
             masks[len(keys) :] = mask
         for j, key in enumerate(keys):
-            info[f"_{key}"] = masks[j]
+            info[key] = masks[j]
         if cost is not None:
             rows = cost if feature_major else cost.T
             out: dict[str, np.ndarray] = {}
-            for j, name in enumerate(terms):
+            for j, (name, mask_name) in enumerate(terms):
                 out[name] = rows[j]  # views of this step's own cost array
-                out[f"_{name}"] = masks[len(keys) + j]
+                out[mask_name] = masks[len(keys) + j]
             info["reward_terms"] = out
             info["_reward_terms"] = masks[-1]
         return info
