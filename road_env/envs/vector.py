@@ -66,9 +66,10 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ``max_episode_steps`` (episodes truncate after ``min(max_episode_steps, round(duration_s / dt))`` steps,
     exactly like a single environment under ``gymnasium.make``'s ``TimeLimit``). ``render_mode="rgb_array"``
     renders every sub-environment. ``precision="float32"`` runs the passive step's product (state and outputs)
-    in float32: about twice as fast, off the float64 step by < 1e-4 of each channel's RMS (tested; roads and
-    noise unchanged, ``info["state"]`` and rewards still float64 arrays); the default ``"float64"`` agrees with
-    the single environment to rounding.
+    in float32: the product takes half the time (the step, without the next episodes' synthesis, about 20 %
+    less for 1024 full cars), off the float64 step by < 1e-4 of each channel's RMS (tested; roads and noise
+    unchanged, ``info["state"]`` and rewards still float64 arrays); the default ``"float64"`` agrees with the
+    single environment to rounding.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
