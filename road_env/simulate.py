@@ -35,6 +35,7 @@ from threadpoolctl import threadpool_limits
 
 from road_env.road import DEFAULT_BAND, ISO_CLASSES, RoadProfile, as_road_profile, gd_n0, validate_band
 from road_env.road.gaussian import derived_generator, standard_normals
+from road_env.road.synthesis_work import synthesis_work
 from road_env.road.wheels import (
     WheelGeometry,
     corner_roads,
@@ -42,7 +43,6 @@ from road_env.road.wheels import (
     profile_fit,
     profile_wheel_roads,
     road_spectra,
-    synthesis_work,
 )
 from road_env.spectral import channel_rms
 from road_env.spectral_sim import LinearResponse

@@ -19,12 +19,12 @@ import numpy as np
 
 from road_env.road import gd_n0
 from road_env.road.gaussian import keyed_generator, noise_key, standard_normals
+from road_env.road.synthesis_work import synthesis_work
 from road_env.road.wheels import (
     corner_roads,
     profile_wheel_roads,
     road_spectra,
     speed_plan,
-    synthesis_work,
 )
 
 if TYPE_CHECKING:

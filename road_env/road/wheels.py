@@ -30,11 +30,10 @@ so the same draws give bit-identical roads batched or one at a time.
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.fft
@@ -46,9 +45,11 @@ from .measured import coherent_right_track
 from .profile import RoadProfile, interp_uniform
 from .psd import fit_class
 
+if TYPE_CHECKING:
+    from .synthesis_work import SynthesisWork
+
 __all__ = [
     "SpeedPlan",
-    "SynthesisWork",
     "WheelGeometry",
     "corner_roads",
     "draw_uniforms",
@@ -57,7 +58,6 @@ __all__ = [
     "profile_wheel_roads",
     "road_spectra",
     "speed_plan",
-    "synthesis_work",
     "track_coefficients",
 ]
 
@@ -176,76 +176,6 @@ def draw_uniforms(
     return out
 
 
-@dataclass(frozen=True, eq=False)
-class SynthesisWork:
-    """Reusable work arrays for synthesising up to :attr:`size` records with FFT length :attr:`n_fft` (any
-    spacing): the uniforms, the float64/float32 buffers of :func:`~road_env.road.gaussian.polar_parts` and the
-    coherence mix (flat storage, viewed per plan by :meth:`uniforms`, :meth:`polar`, :meth:`mix`), half spectra
-    ``spectra`` (size, n_c, n_bins) and roads ``roads`` (size, n_c, n_fft). Reusing them keeps a synthesis free
-    of allocations (fresh large arrays cost page faults, which dominated the environments' resets while they
-    step)."""
-
-    n_fft: int
-    n_tracks: int
-    _u: NDArray[np.float64]
-    _r64: NDArray[np.float64]
-    _f32: NDArray[np.float32]
-    spectra: NDArray[np.complex128]
-    roads: NDArray[np.float64]
-
-    @classmethod
-    def of(cls, geometry: WheelGeometry, n_fft: int, m: int) -> SynthesisWork:
-        """Work arrays for up to ``m`` records of FFT length ``n_fft``."""
-        cells = m * geometry.n_tracks * (n_fft // 2 + 1)  # at most n_bins in-band bins per track
-        return cls(
-            n_fft,
-            geometry.n_tracks,
-            np.empty(2 * cells),
-            np.empty(cells),
-            np.empty((4, cells), dtype=np.float32),
-            np.zeros((m, geometry.n_corners, n_fft // 2 + 1), dtype=np.complex128),
-            np.empty((m, geometry.n_corners, n_fft)),
-        )
-
-    @property
-    def size(self) -> int:
-        """The most records it holds."""
-        return self.spectra.shape[0]
-
-    def uniforms(self, plan: SpeedPlan, n: int) -> NDArray[np.float64]:
-        """A C-contiguous (n, n_tracks, n_in, 2) view for the uniforms of ``n`` records at ``plan``."""
-        shape = (n, self.n_tracks, plan.n_in, 2)
-        return self._u[: math.prod(shape)].reshape(shape)
-
-    def polar(self, plan: SpeedPlan, n: int) -> tuple[NDArray[Any], ...]:
-        """The four (n, n_tracks, n_in) buffers of :func:`~road_env.road.gaussian.polar_parts`."""
-        shape = (n, self.n_tracks, plan.n_in)
-        k = math.prod(shape)
-        return (self._r64[:k].reshape(shape), *(b[:k].reshape(shape) for b in self._f32[:3]))
-
-    def mix(self, plan: SpeedPlan, n: int) -> NDArray[np.float32]:
-        """A (n, n_in) float32 buffer for the coherence mix."""
-        return self._f32[3, : n * plan.n_in].reshape(n, plan.n_in)
-
-
-_WORK = threading.local()
-
-
-def synthesis_work(geometry: WheelGeometry, n_fft: int, m: int) -> SynthesisWork:
-    """This thread's :class:`SynthesisWork` for up to ``m`` records of FFT length ``n_fft``: the last one is
-    kept, so that repeated syntheses (environment resets, the chunks of a simulation) allocate nothing."""
-    work = getattr(_WORK, "work", None)
-    if (
-        work is None
-        or work.n_fft != n_fft
-        or work.size < m
-        or work.spectra.shape[1] != geometry.n_corners
-        or work.n_tracks != geometry.n_tracks
-    ):
-        work = _WORK.work = SynthesisWork.of(geometry, n_fft, m)
-    return work
-
-
 def road_spectra(
     geometry: WheelGeometry,
     plan: SpeedPlan,
@@ -256,7 +186,8 @@ def road_spectra(
 ) -> NDArray[np.complex128]:
     """``rfft`` half spectra (n, n_c, n_bins) of the road under each corner from uniforms ``u`` (n, n_tracks,
     n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given, else into
-    ``work.spectra`` if ``work`` is given; ``work`` also holds the intermediate arrays).
+    ``work.spectra`` if ``work`` is given; ``work``, a :class:`~road_env.road.synthesis_work.SynthesisWork`,
+    also holds the intermediate arrays).
 
     Each track's bin coefficients (the left track's own, the right one mixed with the left by the coherence)
     are formed in float32 (random numbers: their rounding is immaterial) and stored, as float64, in the spectra

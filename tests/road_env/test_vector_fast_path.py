@@ -10,7 +10,8 @@ import pytest
 
 import road_env  # noqa: F401  (registers the ids)
 from road_env.road.gaussian import polar_parts
-from road_env.road.wheels import SynthesisWork, WheelGeometry, draw_uniforms, road_spectra, speed_plan
+from road_env.road.synthesis_work import SynthesisWork
+from road_env.road.wheels import WheelGeometry, draw_uniforms, road_spectra, speed_plan
 from road_env.vehicle import build_model
 
 
