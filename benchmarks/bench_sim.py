@@ -4,6 +4,8 @@
 sensor_noise=0.05)`` (heave and pitch acceleration), best of ``repeat`` (``sim_samples_per_s_median``: their
 median); it includes road synthesis, the response, the noise and the result arrays, on ``sim_threads`` worker
 threads (``OMP_NUM_THREADS``, else the CPU count). Target on the 2-core reference machine: ≥ 20 M/s.
+``sim_samples_per_cpu_s``: the same samples per second of the process's CPU time (all threads, best run), what
+one core delivers whatever else runs on the machine.
 
 The limits it is printed beside, measured in the same process:
 
@@ -100,12 +102,13 @@ def bench_sim_samples_per_s(
 ) -> dict[str, float]:
     """The throughput figure and the limit it is compared with (module docstring)."""
     simulate("full", n_records=8, duration_s=1.0, seed=0)  # warm-up (imports, caches)
-    times = []
+    times, cpu = [], []
     samples = 0
     for r in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         res = simulate("full", n_records=n_records, duration_s=duration_s, seed=r, sensor_noise=0.05)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         samples = res.channels.shape[0] * res.channels.shape[1]
         del res
     rate = samples / min(times)
@@ -119,6 +122,7 @@ def bench_sim_samples_per_s(
     return {
         "sim_samples_per_s": rate,
         "sim_samples_per_s_median": samples / statistics.median(times),
+        "sim_samples_per_cpu_s": samples / min(cpu),
         "sim_seconds": min(times),
         "sim_samples": float(samples),
         "sim_threads": float(threads),

@@ -106,8 +106,7 @@ def test_bench_quick(tmp_path):
     assert out.returncode == 0, out.stderr
     figures = json.loads(path.read_text())
     for key in ("vec_vs_cartpole_vec", "vec_vs_cartpole_vec_cpu", "vec_vs_cartpole_vec_float32", "env_vs_cartpole",
-                "sim_samples_per_s",
-                "sim_flop_limit_samples_per_s", "sim_memory_limit_samples_per_s", "sim_method_flops"):  # fmt: skip
+                "sim_samples_per_s", "sim_samples_per_cpu_s", "sim_flop_limit_samples_per_s", "sim_memory_limit_samples_per_s", "sim_method_flops"):  # fmt: skip
         assert figures[key] > 0, key  # figures only: no time is asserted
 
 
