@@ -105,8 +105,18 @@ def test_bench_quick(tmp_path):
     out = cli("bench", "--quick", "--json", str(path), timeout=600)
     assert out.returncode == 0, out.stderr
     figures = json.loads(path.read_text())
-    for key in ("vec_vs_cartpole_vec", "vec_vs_cartpole_vec_cpu", "vec_vs_cartpole_vec_float32", "env_vs_cartpole",
-                "sim_samples_per_s", "sim_samples_per_cpu_s", "sim_flop_limit_samples_per_s", "sim_memory_limit_samples_per_s", "sim_method_flops"):  # fmt: skip
+    keys = (
+        "vec_vs_cartpole_vec",
+        "vec_vs_cartpole_vec_cpu",
+        "vec_vs_cartpole_vec_float32",
+        "env_vs_cartpole",
+        "sim_samples_per_s",
+        "sim_samples_per_cpu_s",
+        "sim_flop_limit_samples_per_s",
+        "sim_memory_limit_samples_per_s",
+        "sim_method_flops",
+    )
+    for key in keys:
         assert figures[key] > 0, key  # figures only: no time is asserted
 
 
