@@ -450,17 +450,21 @@ def _request(model, vehicle, road_class, speed_kmh, duration_s, dt, channels, n_
     if len(set(channels)) != len(channels):
         raise ValueError(f"channels must not repeat a channel, got {list(channels)}")
     classes = [str(c) for c in _per_record(road_class, n_records, "road_class")]
-    gds = np.array([gd_n0(c) for c in classes])  # validates the class names
+    table = {c: gd_n0(c) for c in dict.fromkeys(classes)}  # validates each class name once, in record order
+    gds = np.array([table[c] for c in classes])
     profile = as_road_profile(road_profile)
     if profile is not None:
         fitted, gd_fit = profile_fit(profile, band)
         classes, gds = [fitted] * n_records, np.full(n_records, gd_fit)
-    speeds = np.array(
-        [
-            in_range("speed_kmh", v, "km/h", *SPEED_RANGE_KMH)
-            for v in _per_record(speed_kmh, n_records, "speed_kmh")
-        ]
-    )
+    if isinstance(speed_kmh, (str, int, float, np.floating, np.integer)):  # one speed: validated once
+        speeds = np.full(n_records, in_range("speed_kmh", speed_kmh, "km/h", *SPEED_RANGE_KMH))
+    else:
+        speeds = np.array(
+            [
+                in_range("speed_kmh", v, "km/h", *SPEED_RANGE_KMH)
+                for v in _per_record(speed_kmh, n_records, "speed_kmh")
+            ]
+        )
     n_steps = round(duration_s / dt)
     if n_steps < 1:
         raise ValueError(f"duration_s={duration_s} s is shorter than one step dt={dt} s")
