@@ -12,6 +12,12 @@
   The next episodes are prepared while stepping (:mod:`road_env.envs.prefetch`): ``vec_autoreset_step_s`` is
   the step that autoresets all 1024 and ``vec_max_step_s`` the longest other step of the episode (the steps
   that prepare a chunk of next episodes), best of ``repeat``.
+* ``vec_vs_cartpole_vec_float32``: the same as ``vec_vs_cartpole_vec`` with ``precision="float32"`` (the passive
+  step's product in float32, within 1e-4 of each channel's RMS of the float64 default).
+* ``*_median`` figures: the median of the ``repeat`` ratios (each ratio from one interleaved pair of runs);
+  ``*_cpu`` figures: the same median with each run timed by its thread's CPU time (``time.thread_time``), so
+  that time the scheduler gives to other processes on a shared machine counts for neither peer;
+  ``env_load_average_1min``: the machine's load when they were taken.
 * The same figures for the semi-active and active modes (``*_semi_active``, ``*_active``; their vector runs
   stay inside one episode).
 
@@ -23,6 +29,8 @@ Run: ``python benchmarks/bench_env.py`` (``--quick`` for a short run).
 
 from __future__ import annotations
 
+import os
+import statistics
 import sys
 import time
 from typing import Any
@@ -47,14 +55,22 @@ def _single_rate(env: gym.Env, actions: list[Any], seed: int) -> float:
 
 
 def _vector_rate(env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0) -> float:
+    return _vector_rates(env, actions, n_steps, seed, warmup)[0]
+
+
+def _vector_rates(
+    env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0
+) -> tuple[float, float]:
+    """Sub-environment steps per second of wall time and per second of this thread's CPU time."""
     env.reset(seed=seed)
     for _ in range(warmup):
         env.step(actions)
     step = env.step
-    t0 = time.perf_counter()
+    c0, t0 = time.thread_time(), time.perf_counter()
     for _ in range(n_steps):
         step(actions)
-    return n_steps * env.num_envs / (time.perf_counter() - t0)
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+    return n_steps * env.num_envs / wall, n_steps * env.num_envs / max(cpu, 1e-9)
 
 
 def _step_latencies(env: Any, actions: np.ndarray, horizon: int, seed: int) -> tuple[float, float]:
@@ -99,14 +115,25 @@ def bench_env_vs_cartpole(
 
 
 def bench_vec_vs_cartpole_vec(
-    num_envs: int = 1024, n_steps: int = 1300, repeat: int = 3, control: str = "passive", env_id: str = ENV_ID
+    num_envs: int = 1024,
+    n_steps: int = 1300,
+    repeat: int = 3,
+    control: str = "passive",
+    env_id: str = ENV_ID,
+    precision: str = "float64",
 ) -> dict[str, float]:
     """Native vector env steps/s (sub-environment steps) of ``env_id`` and of CartPole-v1 at ``num_envs``.
 
     ``n_steps`` > 1250 includes one autoreset of every car (1024 new roads); the step-only figure starts after
     the reset and stays inside one episode."""
     cart = gym.make_vec("CartPole-v1", num_envs=num_envs, vectorization_mode="vector_entry_point")
-    car = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", control=control)
+    car = gym.make_vec(
+        env_id,
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        control=control,
+        precision=precision,
+    )
     rng = np.random.default_rng(0)
     cart_a = rng.integers(0, 2, num_envs)
     car_a = (
@@ -115,10 +142,13 @@ def bench_vec_vs_cartpole_vec(
         else rng.uniform(-1, 1, car.action_space.shape).astype(np.float32)
     )
     inside = min(n_steps, 1000)
-    cart_r, car_r, car_step, car_reset = [], [], [], []
+    cart_r, car_r, car_step, car_reset, cpu_ratio = [], [], [], [], []
     for r in range(repeat):
-        cart_r.append(_vector_rate(cart, cart_a, n_steps, r))
-        car_r.append(_vector_rate(car, car_a, n_steps, r))
+        cart_wall, cart_cpu = _vector_rates(cart, cart_a, n_steps, r)
+        car_wall, car_cpu = _vector_rates(car, car_a, n_steps, r)
+        cart_r.append(cart_wall)
+        car_r.append(car_wall)
+        cpu_ratio.append(car_cpu / cart_cpu)
         car_step.append(_vector_rate(car, car_a, inside, r, warmup=5))
         t0 = time.perf_counter()
         car.reset(seed=100 + r)
@@ -133,6 +163,8 @@ def bench_vec_vs_cartpole_vec(
         "vec_env_step_only_steps_per_s": max(car_step),
         "cartpole_vec_steps_per_s": best_cart,
         "vec_vs_cartpole_vec": max(car_r) / best_cart,
+        "vec_vs_cartpole_vec_median": statistics.median(c / p for c, p in zip(car_r, cart_r, strict=True)),
+        "vec_vs_cartpole_vec_cpu": statistics.median(cpu_ratio),
         "vec_step_only_vs_cartpole_vec": max(car_step) / best_cart,
         "vec_reset_s": min(car_reset),
         **(
@@ -149,6 +181,10 @@ def run(quick: bool = False) -> dict[str, float]:
     out: dict[str, float] = {}
     out.update(bench_env_vs_cartpole(steps, repeat))
     out.update(bench_vec_vs_cartpole_vec(1024, vec_steps, repeat))
+    f32 = bench_vec_vs_cartpole_vec(1024, vec_steps, repeat, precision="float32")
+    out["vec_vs_cartpole_vec_float32"] = f32["vec_vs_cartpole_vec"]
+    out["vec_vs_cartpole_vec_float32_median"] = f32["vec_vs_cartpole_vec_median"]
+    out["vec_vs_cartpole_vec_float32_cpu"] = f32["vec_vs_cartpole_vec_cpu"]
     for control in ("semi_active", "active"):
         single = bench_env_vs_cartpole(steps // 5, repeat, control=control)
         vec = bench_vec_vs_cartpole_vec(1024, vec_steps // 3, repeat, control=control)
@@ -156,6 +192,7 @@ def run(quick: bool = False) -> dict[str, float]:
         out[f"env_vs_cartpole_{control}"] = single["env_vs_cartpole"]
         out[f"vec_env_steps_per_s_{control}"] = vec["vec_env_steps_per_s"]
         out[f"vec_vs_cartpole_vec_{control}"] = vec["vec_vs_cartpole_vec"]
+    out["env_load_average_1min"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return out
 
 

@@ -35,6 +35,7 @@ from threadpoolctl import threadpool_limits
 
 from road_env.road import DEFAULT_BAND, ISO_CLASSES, RoadProfile, as_road_profile, gd_n0, validate_band
 from road_env.road.gaussian import derived_generator, standard_normals
+from road_env.road.synthesis_work import synthesis_work
 from road_env.road.wheels import (
     WheelGeometry,
     corner_roads,
@@ -209,12 +210,12 @@ def _simulate_chunks(
     solver = LinearResponse.build(dss, geo, n_steps, want_states=X is not None)
 
     def compute(sl: slice, groups: list) -> None:  # the arithmetic of one chunk (its draws are made)
-        spec_buf = np.zeros((sl.stop - sl.start, car.n_corners, n_fft // 2 + 1), dtype=np.complex128)
         for idx, plan, u in groups:
             rows = sl.start + idx
             whole = idx.size == sl.stop - sl.start  # one speed in the chunk: write into the outputs directly
             q = road[sl] if whole else np.empty((idx.size, *road.shape[1:]))
-            spectra = road_spectra(geo, plan, u, gds[rows], out=spec_buf[: idx.size])
+            work = synthesis_work(geo, n_fft, _CHUNK)  # this worker thread's buffers
+            spectra = road_spectra(geo, plan, u, gds[rows], work=work)
             corner_roads(spectra, n_fft, out=q)
             x0 = initial_state(car, q[:, :, 0])
             if solver is not None:
@@ -449,17 +450,21 @@ def _request(model, vehicle, road_class, speed_kmh, duration_s, dt, channels, n_
     if len(set(channels)) != len(channels):
         raise ValueError(f"channels must not repeat a channel, got {list(channels)}")
     classes = [str(c) for c in _per_record(road_class, n_records, "road_class")]
-    gds = np.array([gd_n0(c) for c in classes])  # validates the class names
+    table = {c: gd_n0(c) for c in dict.fromkeys(classes)}  # validates each class name once, in record order
+    gds = np.array([table[c] for c in classes])
     profile = as_road_profile(road_profile)
     if profile is not None:
         fitted, gd_fit = profile_fit(profile, band)
         classes, gds = [fitted] * n_records, np.full(n_records, gd_fit)
-    speeds = np.array(
-        [
-            in_range("speed_kmh", v, "km/h", *SPEED_RANGE_KMH)
-            for v in _per_record(speed_kmh, n_records, "speed_kmh")
-        ]
-    )
+    if isinstance(speed_kmh, (str, int, float, np.floating, np.integer)):  # one speed: validated once
+        speeds = np.full(n_records, in_range("speed_kmh", speed_kmh, "km/h", *SPEED_RANGE_KMH))
+    else:
+        speeds = np.array(
+            [
+                in_range("speed_kmh", v, "km/h", *SPEED_RANGE_KMH)
+                for v in _per_record(speed_kmh, n_records, "speed_kmh")
+            ]
+        )
     n_steps = round(duration_s / dt)
     if n_steps < 1:
         raise ValueError(f"duration_s={duration_s} s is shorter than one step dt={dt} s")

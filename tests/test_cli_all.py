@@ -104,7 +104,20 @@ def test_bench_quick(tmp_path):
     path = tmp_path / "bench.json"
     out = cli("bench", "--quick", "--json", str(path), timeout=600)
     assert out.returncode == 0, out.stderr
-    assert json.loads(path.read_text())
+    figures = json.loads(path.read_text())
+    keys = (
+        "vec_vs_cartpole_vec",
+        "vec_vs_cartpole_vec_cpu",
+        "vec_vs_cartpole_vec_float32",
+        "env_vs_cartpole",
+        "sim_samples_per_s",
+        "sim_samples_per_cpu_s",
+        "sim_flop_limit_samples_per_s",
+        "sim_memory_limit_samples_per_s",
+        "sim_method_flops",
+    )
+    for key in keys:
+        assert figures[key] > 0, key  # figures only: no time is asserted
 
 
 # ------------------------------------------------------------------------------------------------ estimate

@@ -19,7 +19,13 @@ import numpy as np
 
 from road_env.road import gd_n0
 from road_env.road.gaussian import keyed_generator, noise_key, standard_normals
-from road_env.road.wheels import corner_roads, profile_wheel_roads, road_spectra, speed_plan
+from road_env.road.synthesis_work import synthesis_work
+from road_env.road.wheels import (
+    corner_roads,
+    profile_wheel_roads,
+    road_spectra,
+    speed_plan,
+)
 
 if TYPE_CHECKING:
     from road_env.envs.plant import Plant
@@ -83,22 +89,19 @@ def sample_batch(
     groups: dict[float, list[int]] = {}
     for j, v in enumerate(speed):
         groups.setdefault(float(v), []).append(j)
-    spec_buf = np.zeros((min(CHUNK, n), geo.n_corners, 1), dtype=np.complex128)
     for v, members in groups.items():
         dx = v * plant.dt
         n_fft = geo.fft_length(T1, np.array([dx]), plant.band)
-        if spec_buf.shape[-1] != n_fft // 2 + 1:
-            spec_buf = np.zeros((min(CHUNK, n), geo.n_corners, n_fft // 2 + 1), dtype=np.complex128)
         idx = np.array(members)
         plan = speed_plan(geo, dx, n_fft, plant.band)
-        u_buf = np.empty((min(CHUNK, idx.size), geo.n_tracks, plan.n_in, 2))
+        work = synthesis_work(geo, n_fft, min(CHUNK, idx.size))
         for c0 in range(0, idx.size, CHUNK):
             part = idx[c0 : c0 + CHUNK]
-            u = u_buf[: part.size]
+            u = work.uniforms(plan, part.size)
             for slot, j in enumerate(part):  # each environment's uniforms from its own generator
                 rngs[j].random(out=u[slot])
-            spectra = road_spectra(geo, plan, u, gd[part], out=spec_buf[: part.size])
-            _write_time_major(Q, cols[part], corner_roads(spectra, n_fft))
+            spectra = road_spectra(geo, plan, u, gd[part], work=work)
+            _write_time_major(Q, cols[part], corner_roads(spectra, n_fft, out=work.roads[: part.size]))
     return _finish(plant, rngs, drawn, speed, gd)
 
 

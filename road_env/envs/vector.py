@@ -42,17 +42,21 @@ from gymnasium.vector.utils import batch_space
 
 from road_env.envs.config import EnvConfig
 from road_env.envs.episodes import sample_batch
-from road_env.envs.plant import Episode, Plant, mm
+from road_env.envs.plant import Episode, Plant, blas_threads, mm
 from road_env.envs.prefetch import EpisodePrefetch
 from road_env.validation import as_seed, check_memory, real_action
 
 __all__ = [
+    "PRECISIONS",
     "FullCarVectorEnv",
     "HalfCarVectorEnv",
     "QuarterCarVectorEnv",
     "QuarterToFullCarVectorEnv",
     "RoadVectorEnv",
 ]
+
+#: Floating-point precisions of the passive step (``precision=``).
+PRECISIONS: tuple[str, ...] = ("float64", "float32")
 
 
 class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
@@ -61,7 +65,11 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     Keywords are the single environments' (see :class:`road_env.envs.FullCarEnv`) plus ``num_envs`` and
     ``max_episode_steps`` (episodes truncate after ``min(max_episode_steps, round(duration_s / dt))`` steps,
     exactly like a single environment under ``gymnasium.make``'s ``TimeLimit``). ``render_mode="rgb_array"``
-    renders every sub-environment.
+    renders every sub-environment. ``precision="float32"`` runs the passive step's product (state and outputs)
+    in float32: the product takes half the time (the step, without the next episodes' synthesis, about 20 %
+    less for 1024 full cars), off the float64 step by < 1e-4 of each channel's RMS (tested; roads and noise
+    unchanged, ``info["state"]`` and rewards still float64 arrays); the default ``"float64"`` agrees with the
+    single environment to rounding.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -76,8 +84,11 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        precision: str = "float64",
         **kwargs: Any,
     ) -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if self.MODEL is not None:
@@ -129,7 +140,6 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._semi = p.control == "semi_active"
         nx, nc, no = p.n_x, p.n_c, p.n_obs
         self._nx, self._nc, self._no = nx, nc, no
-        self._X = np.zeros((n, nx))  # state of every sub-environment
         self._MxT, self._Mq0T, self._Mq1T, self._MfT = p.Mx.T, p.Mq0.T, p.Mq1.T, p.Mf.T
         self._DvT = p.Dv.T
         self._nl = p.nonlinear  # the nonlinear car's time loop, or None
@@ -150,13 +160,25 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._const = np.zeros((n, no))
         self._add_const = p.speed_index is not None
         # passive fast path (_step_passive), feature-major so that every array op runs along the
-        # sub-environments: [x_{k+1}; y_{k+1}] = [Mx Mq0 Mq1] [x_k; q_k; q_{k+1}]
-        self._M = np.hstack([p.Mx, p.Mq0, p.Mq1])
-        self._InT = np.empty((nx + 2 * nc, n))
-        self._WT = np.ascontiguousarray(p.W.T)
-        self._lo, self._hi = p.obs_low[:, None].astype(float), p.obs_high[:, None].astype(float)
+        # sub-environments: [x_{k+1}; y_{k+1}] = [Mq0 Mq1 Mx] [q_k; q_{k+1}; x_k]. Two buffers of rows
+        # [road (2 n_c); state (n_x); outputs (n_out)] take turns: a step reads rows [:2 n_c + n_x] of one and
+        # its product lands in rows [2 n_c:] of the other, so the new state is already in place for the next
+        # step (no copies of the state between steps).
+        dtype = np.dtype(precision)
+        self._M = np.hstack([p.Mq0, p.Mq1, p.Mx]).astype(dtype)
+        rows = 2 * nc + nx + p.n_out
+        self._bufs = (np.zeros((rows, n), dtype), np.zeros((rows, n), dtype))
+        # split the step's product into single-thread blocks (while BLAS runs on several threads)
+        self._split = True
+        self._cur = 0  # the buffer whose state rows hold the state (when self._X is a view of them)
+        self._X = self._bufs[0][2 * nc : 2 * nc + nx].T  # a view of its buffer rows (see _step_passive)
+        # reward rows of the product → [terms; −cost]: the last row is the reward itself
+        self._WrT = np.ascontiguousarray(np.hstack([p.W[:, :-1], -p.W[:, -1:]]).T)
+        self._lo, self._hi = p.obs_low[:, None].astype(dtype), p.obs_high[:, None].astype(dtype)
         self._cols = np.arange(n)
         self._all = np.ones(n, dtype=bool)
+        self._true, self._false = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # never handed out: copies
+        self._mask_names: dict[int, tuple[list[str], list[tuple[str, str]]]] = {}
         self._k = np.zeros(n, dtype=np.int64)
         self._k_common: int | None = 0  # the common step index, or None when sub-environments differ
         self._speed = np.zeros(n)
@@ -224,6 +246,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         obs0 = p.clip_obs((y0[:, : self._no] + self._offset_at(0, idx)).astype(np.float32))
         self._X[idx] = x0
         self._k[idx] = 0
+        self._split = blas_threads() > 1  # checked once an episode
         if full:  # every sub-environment starts together: prepare their next episodes while they run
             O = self._On if self._noisy else None
             self._next = EpisodePrefetch(p, self._rngs, self._Qn, O, self.horizon)  # type: ignore[arg-type]
@@ -277,7 +300,9 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
         _, obs0 = self._start(idx, opts)
         self._prev_done[idx] = False
-        self._obs[idx] = obs0
+        obs = self._obs.copy()  # the last step returned self._obs itself: do not change it in place
+        obs[idx] = obs0
+        self._obs = obs
         self._sync()
         self._started = True
         info = self._info(mask, None, None)
@@ -295,7 +320,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         n, nc = self.num_envs, self._nc
         if self._passive:
             a = np.asarray(actions)
-            if a.shape != (n,) or a.dtype.kind not in "biuf" or a.any():
+            if a.shape != (n,) or a.dtype.kind not in "biuf" or np.count_nonzero(a):
                 raise ValueError(
                     f"passive mode takes the do-nothing action 0 for each of the {n} sub-environments "
                     f"(shape ({n},)), got {actions!r}"
@@ -314,7 +339,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
         done = self._prev_done
         kc = self._k_common
-        if self._passive and self._nl is None and kc is not None and not done.any():
+        if self._passive and self._nl is None and kc is not None and not np.count_nonzero(done):
             return self._step_passive(kc)
         reset_idx = np.flatnonzero(done)
         if reset_idx.size:
@@ -382,43 +407,59 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def _step_passive(self, kc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """The passive step while every sub-environment is at step ``kc`` and none resets.
 
-        Feature-major: ``[x_{k+1}; y_{k+1}] = [Mx Mq0 Mq1] [x_k; q_k; q_{k+1}]`` as one product with the
-        sub-environments along the columns, so that every following array operation (offsets, clipping,
-        squares of the reward channels) runs along them; the state stays a transposed view.
+        Feature-major: ``[x_{k+1}; y_{k+1}] = [Mq0 Mq1 Mx] [q_k; q_{k+1}; x_k]`` as one product with the
+        sub-environments along the columns, from one buffer into the other (``__init__``), so that every
+        following array operation (offsets, clipping, squares of the reward channels) runs along them; the
+        state stays a transposed view of its buffer rows.
         """
-        nx, nc, no, n = self._nx, self._nc, self._no, self.num_envs
-        InT, Q = self._InT, self._Q
-        InT[:nx] = self._X.T
-        InT[nx : nx + nc] = Q[kc]
-        InT[nx + nc :] = Q[kc + 1]
-        ZT = mm(self._M, InT)
-        self._X = ZT[:nx].T
-        obsT = ZT[nx : nx + no]
+        nx, nc2, no, n = self._nx, 2 * self._nc, self._no, self.num_envs
+        src, dst = self._bufs[self._cur], self._bufs[1 - self._cur]
+        if self._X.base is not src:  # not the view of src's rows: replaced (a step off this path, unpickling)
+            src[nc2 : nc2 + nx] = self._X.T
+        Q = self._Q
+        src[:nc2] = Q[kc : kc + 2].reshape(nc2, n)  # q_k and q_{k+1}: one contiguous block of Q
+        mm(self._M, src[: nc2 + nx], out=dst[nc2:], split=self._split)
+        self._cur = 1 - self._cur
+        self._X = dst[nc2 : nc2 + nx].T
+        obsT = dst[nc2 + nx : nc2 + nx + no]
         if self._noisy:
             obsT += self._O[kc + 1].T
         elif self._add_const:
             obsT += self._const.T
         np.minimum(np.maximum(obsT, self._lo, out=obsT), self._hi, out=obsT)
         obs = obsT.T.astype(np.float32)
-        costT = self._WT @ np.square(ZT[nx + no :])
+        costT = self._WrT @ np.square(dst[nc2 + nx + no :])  # (terms + 1, n); last row: the reward
         k = kc + 1
         self._k += 1
         self._k_common = k
-        truncated = np.full(n, k >= self.horizon)
+        truncated = (self._true if k >= self.horizon else self._false).copy()
         self._obs = obs
-        self._prev_done = truncated
-        info = self._info(self._all, Q[k].T.copy(order="K"), costT.T)
+        self._prev_done = truncated.copy()
+        info = self._info(self._all, Q[k].T.copy(order="K"), costT, feature_major=True)
         if self._next is not None:
             self._next.advance(k)
-        return obs.copy(), -costT[-1], np.zeros(n, dtype=bool), truncated.copy(), info
+        return obs, costT[-1], self._false.copy(), truncated, info
 
-    def _info(self, mask: np.ndarray, road: np.ndarray | None, cost: np.ndarray | None) -> dict[str, Any]:
+    def _info(
+        self,
+        mask: np.ndarray,
+        road: np.ndarray | None,
+        cost: np.ndarray | None,
+        feature_major: bool = False,
+    ) -> dict[str, Any]:
         """Per-key arrays over the sub-environments (fresh arrays: nothing is shared with the environment).
 
-        On a step (``cost`` given) every sub-environment reports every key except ``reward_terms``, which only
-        those in ``mask`` (not just reset) report; on a reset, ``mask`` marks the sub-environments reset."""
+        On a step (``cost`` given: (n, n_terms + 1), or (n_terms + 1, n) if ``feature_major``) every
+        sub-environment reports every key except ``reward_terms``, which only those in ``mask`` (not just
+        reset) report; on a reset, ``mask`` marks the sub-environments reset. The boolean masks of one call
+        are rows of one allocation (each its own memory)."""
         n = self.num_envs
-        t = self._k * self.plant.dt
+        k_common = self._k_common
+        if k_common is not None:
+            t = np.empty(n)
+            t.fill(k_common * self.plant.dt)
+        else:
+            t = self._k * self.plant.dt
         if road is None:
             road = self._Q[self._k, :, self._cols]
         info: dict[str, Any] = {
@@ -427,22 +468,33 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             "distance": self._speed * t,
             "speed": self._speed.copy(),
             "road_class": self._class.copy(),
-            "state": self._X.copy(
-                order="K"
-            ),  # the memory order of the state (a transposed view when passive)
+            # the memory order of the state (a transposed view when passive)
+            "state": self._X.astype(np.float64, order="K"),  # a copy (float64 also in float32 precision)
         }
         if self._nl is not None:
             info.update(self._nl.events(self._nl_state))
-        reports = np.ones(n, dtype=bool) if cost is not None else mask
-        for key in list(info):
-            info[f"_{key}"] = reports.copy()
+        names = self._mask_names.get(len(info))
+        if names is None:  # the mask keys of these info keys, and of the reward terms (built once)
+            terms = self.plant.reward_terms
+            names = self._mask_names[len(info)] = ([f"_{key}" for key in info], [(t, f"_{t}") for t in terms])
+        keys, terms = names
+        n_masks = len(keys) + (len(terms) + 1 if cost is not None else 0)
+        if cost is not None and mask is self._all:  # a step on which no sub-environment was reset
+            masks = np.ones((n_masks, n), dtype=bool)
+        else:
+            masks = np.empty((n_masks, n), dtype=bool)
+            masks[: len(keys)] = True if cost is not None else mask
+            masks[len(keys) :] = mask
+        for j, key in enumerate(keys):
+            info[key] = masks[j]
         if cost is not None:
-            terms: dict[str, np.ndarray] = {}
-            for j, name in enumerate(self.plant.reward_terms):
-                terms[name] = cost[:, j]  # views of this step's own cost array
-                terms[f"_{name}"] = mask.copy()
-            info["reward_terms"] = terms
-            info["_reward_terms"] = mask.copy()
+            rows = cost if feature_major else cost.T
+            out: dict[str, np.ndarray] = {}
+            for j, (name, mask_name) in enumerate(terms):
+                out[name] = rows[j]  # views of this step's own cost array
+                out[mask_name] = masks[len(keys) + j]
+            info["reward_terms"] = out
+            info["_reward_terms"] = masks[-1]
         return info
 
     # ------------------------------------------------------------------ rendering
@@ -504,7 +556,8 @@ class QuarterToFullCarVectorEnv(RoadVectorEnv):
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        precision: str = "float64",
         model: str = "full",
         **kwargs: Any,
     ) -> None:
-        super().__init__(num_envs, max_episode_steps, render_mode, model=model, **kwargs)
+        super().__init__(num_envs, max_episode_steps, render_mode, precision, model=model, **kwargs)

@@ -33,7 +33,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.fft
@@ -44,6 +44,9 @@ from .iso8608 import DEFAULT_BAND, W, coherence, psd_integral, validate_band
 from .measured import coherent_right_track
 from .profile import RoadProfile, interp_uniform
 from .psd import fit_class
+
+if TYPE_CHECKING:
+    from .synthesis_work import SynthesisWork
 
 __all__ = [
     "SpeedPlan",
@@ -179,29 +182,37 @@ def road_spectra(
     u: NDArray[np.float64],
     gd: NDArray[np.float64],
     out: NDArray[np.complex128] | None = None,
+    work: SynthesisWork | None = None,
 ) -> NDArray[np.complex128]:
     """``rfft`` half spectra (n, n_c, n_bins) of the road under each corner from uniforms ``u`` (n, n_tracks,
-    n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given).
+    n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given, else into
+    ``work.spectra`` if ``work`` is given; ``work``, a :class:`~road_env.road.synthesis_work.SynthesisWork`,
+    also holds the intermediate arrays).
 
     Each track's bin coefficients (the left track's own, the right one mixed with the left by the coherence)
     are formed in float32 (random numbers: their rounding is immaterial) and stored, as float64, in the spectra
     of the front corners; the rear corners get them delayed by ``wheelbase/v`` (exactly, in float64).
     """
     n, nt = u.shape[0], geometry.n_tracks
+    if out is None and work is not None:
+        out = work.spectra[:n]
     if out is None:
         out = np.zeros((n, geometry.n_corners, plan.n_bins), dtype=np.complex128)
     else:
         out[:, :, : plan.k0] = 0.0
         out[:, :, plan.k1 :] = 0.0
-    re, im = polar_parts(u, plan.std32)  # (n, n_tracks, n_in), for Gd(n0) = 1 m³
+    polar_work = None if work is None else work.polar(plan, n)
+    re, im = polar_parts(u, plan.std32, polar_work)  # (n, n_tracks, n_in), for Gd(n0) = 1 m³
     root_gd = np.sqrt(np.asarray(gd, np.float32))[:, None, None]
     re *= root_gd
     im *= root_gd
     if nt == 2:
         g, r = plan.gamma.astype(np.float32), plan.rho.astype(np.float32)
+        mix = np.empty((n, plan.n_in), dtype=np.float32) if work is None else work.mix(plan, n)
         for part in (re, im):
             part[:, 1] *= r
-            part[:, 1] += g * part[:, 0]
+            np.multiply(g, part[:, 0], out=mix)
+            part[:, 1] += mix
     coef = track_coefficients(out, geometry, plan)
     coef.real, coef.imag = re, im
     for c, (t, rear) in enumerate(zip(geometry.corner_track, geometry.corner_rear, strict=True)):
