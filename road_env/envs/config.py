@@ -43,6 +43,7 @@ from road_env.vehicle import (
 
 __all__ = [
     "ACTIVE_MAX_FORCE",
+    "MAX_ACTUATOR_LAG_S",
     "CONTROL_MODES",
     "DEFAULT_REWARD_WEIGHTS",
     "DEFAULT_SENSORS",
@@ -67,6 +68,8 @@ SEMI_ACTIVE_DAMPING: tuple[float, float] = (500.0, 6000.0)
 SEMI_ACTIVE_SUBSTEP: float = 0.0025
 #: Largest force of one active actuator [N]; action ±1 → ±3000 N.
 ACTIVE_MAX_FORCE: float = 3000.0
+#: Longest accepted actuator lag time constant [s].
+MAX_ACTUATOR_LAG_S: float = 1.0
 #: Highest accepted speed [km/h] (a road car; it also bounds the ``speed`` channel's observation range).
 MAX_SPEED_KMH: float = SPEED_RANGE_KMH[1]
 #: Suspension-travel reference of the reward [m] (a typical rattle space).
@@ -173,6 +176,10 @@ class EnvConfig:
         (:mod:`road_env.envs.nonlinear_plant`); it is stored as that parameter set.
     reward_weights: weight per reward term (missing terms keep :data:`DEFAULT_REWARD_WEIGHTS`).
     render_mode: ``None`` or one of :data:`RENDER_MODES`.
+    actuator_lag_s: time constant τ [s] of a first-order lag between the commanded and the acting force of
+        each active actuator (``τ ḟ = F_max·a − f``, integrated exactly; 0 = no lag, the force acts at once).
+        Only with ``control="active"`` on the linear car; the state then ends with the acting forces ``f``
+        [N] per corner (``info["state"] = [z; ż; f]``), zero at reset. Range [0, 1] s.
     road_profile: ``None`` (random ISO 8608 roads) or a measured profile to drive every episode on: a
         :class:`~road_env.road.RoadProfile` or the path of a distance/elevation file
         (:meth:`~road_env.road.RoadProfile.from_file`); ``road_class`` is then not used.
@@ -200,6 +207,7 @@ class EnvConfig:
     reward_weights: Mapping[str, float] | tuple[tuple[str, float], ...] | None = None
     render_mode: str | None = None
     road_profile: RoadProfile | str | os.PathLike[str] | None = None
+    actuator_lag_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
@@ -243,6 +251,15 @@ class EnvConfig:
         if self.control not in CONTROL_MODES:
             raise ValueError(f"unknown control mode {self.control!r}; valid modes: {CONTROL_MODES}")
         set_(self, "vehicle", _vehicle(model, self.vehicle))
+        lag = in_range("actuator_lag_s", self.actuator_lag_s, "s", 0.0, MAX_ACTUATOR_LAG_S)
+        if lag > 0 and self.control != "active":
+            raise ValueError(
+                f"actuator_lag_s = {lag!r} s needs control='active' (force actuators), got control={self.control!r}"
+            )
+        if lag > 0 and isinstance(self.vehicle, (NonlinearFullCarParams, NonlinearHalfCarParams,
+                                                 NonlinearQuarterCarParams)):  # fmt: skip
+            raise ValueError(f"actuator_lag_s = {lag!r} s is available on the linear car only (vehicle=None)")
+        set_(self, "actuator_lag_s", lag)
 
         terms = REWARD_TERMS[model]
         given = dict(self.reward_weights or {})

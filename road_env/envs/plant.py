@@ -13,6 +13,9 @@ under each wheel, the initial state and the noise scale all come from :mod:`road
   of :class:`~road_env.vehicle.DiscreteStateSpace` with the outputs folded in, so a step is one small product.
 * **Control.** Semi-active and active modes keep the passive LTI core (the paper's dampers) and add corner
   forces held constant over a step (zero-order hold). Active: ``f = F_max·a`` over the whole step — exact.
+  With ``actuator_lag_s = τ > 0`` the held command ``u = F_max·a`` drives the acting force through
+  ``τ ḟ = u − f``; ``f`` joins the state (``[z; ż; f]``, :func:`road_env.vehicle.with_actuator_lag`) and the
+  same exact discretisation covers the lag, so a lagged step costs the same one product.
   Semi-active: the damper difference ``f(t) = −(c_cmd − c_passive)·v_rel(t)`` (``v_rel = D ż``, the
   suspension velocity) is applied as a held force on sub-steps of at most :data:`SEMI_ACTIVE_SUBSTEP` (4 per
   0.01 s step), each force equal to ``−Δc`` times the *mean* suspension velocity over its sub-step,
@@ -64,7 +67,14 @@ from road_env.road.wheels import WheelGeometry, profile_fit
 from road_env.simulate import initial_state
 from road_env.spectral import channel_rms
 from road_env.validation import SPEED_RANGE_KMH, check_memory, in_range
-from road_env.vehicle import SecondOrderModel, as_nonlinear, build_model, discretize, state_space
+from road_env.vehicle import (
+    SecondOrderModel,
+    as_nonlinear,
+    build_model,
+    discretize,
+    state_space,
+    with_actuator_lag,
+)
 
 __all__ = ["CHANNEL_RANGE", "RESET_OPTIONS", "Episode", "Plant", "channel_range", "mm"]
 
@@ -182,7 +192,12 @@ class Plant:
             *(f"tire_force{c}" for c in corners),
             *(f"susp_defl{c}" for c in corners),
         )
-        self.ss = state_space(model, (*self.phys_sensors, *self.reward_channels))
+        #: The car alone (the semi-active sub-steps and the passive scan use it); ``ss`` adds the actuator lag.
+        self.ss_car = state_space(model, (*self.phys_sensors, *self.reward_channels))
+        #: First-order actuator lag τ [s] (0: none); with a lag the state is ``[z; ż; f]``.
+        self.actuator_lag_s = float(config.actuator_lag_s)
+        lag = self.actuator_lag_s
+        self.ss = self.ss_car if lag == 0 else with_actuator_lag(self.ss_car, lag)
         self.dss = discretize(self.ss, config.dt)
         self.ss_obs = state_space(model, self.phys_sensors)  # the batch simulation's exact output map
         self.dss_obs = discretize(self.ss_obs, config.dt)
@@ -220,7 +235,7 @@ class Plant:
         self.Mq1 = np.vstack([d.B1, C @ d.B1 + Dq + Dqd / dt])
         self.Mf = np.vstack([d.Bfd, C @ d.Bfd + Df])
         #: Suspension velocity D ż from the state (n_c, n_x).
-        self.Dv = np.hstack([np.zeros_like(model.D), model.D])
+        self.Dv = np.hstack([np.zeros_like(model.D), model.D, np.zeros((self.n_c, self.n_x - 2 * model.n_dof))])
 
         # Reward: terms = (y_r ⊙ y_r) @ W, last column their weighted sum (reward = −last column).
         terms = REWARD_TERMS[config.model]
@@ -281,7 +296,7 @@ class Plant:
                 )
         rear_left = [i for i, c in enumerate(model.corner_names) if c in ("LR", "R")]
         self.rear_left = rear_left[0] if rear_left else None
-        powers = [self.dss.Ad.T]  # (Ad^(2^l))ᵀ for the passive prefix scan
+        powers = [self.dss_obs.Ad.T]  # (Ad^(2^l))ᵀ for the passive prefix scan
         while 2 ** len(powers) <= self.n_steps:
             powers.append(powers[-1] @ powers[-1])
         self._ad_powers = powers
@@ -296,10 +311,10 @@ class Plant:
         model, dt = self.model, self.dt
         m = max(1, math.ceil(dt / SEMI_ACTIVE_SUBSTEP - 1e-9))
         h = dt / m
-        dh = self.dss if m == 1 else discretize(self.ss, h)
+        dh = discretize(self.ss_car, h)  # semi-active mode has no actuator lag (EnvConfig)
         self.sub_m, self.sub_h = m, h
         self.DzT = np.hstack([model.D, np.zeros_like(model.D)]).T  # suspension deflection D z from the state
-        eye = np.eye(self.n_x)
+        eye = np.eye(2 * model.n_dof)
         self.sub_AX = np.hstack([dh.Ad.T, (dh.Ad.T - eye) @ self.DzT])  # x → [x_f, D (z_f − z)]
         self.sub_B0E = np.hstack([dh.B0.T, dh.B0.T @ self.DzT])
         self.sub_B1E = np.hstack([dh.B1.T, dh.B1.T @ self.DzT])
@@ -499,8 +514,11 @@ class Plant:
         return (c @ values) / c.sum()
 
     def initial_state(self, q0: np.ndarray) -> np.ndarray:
-        """Static equilibrium on the road under the wheels at t = 0 (as the batch simulation starts)."""
-        return initial_state(self.model, q0)
+        """Static equilibrium on the road under the wheels at t = 0 (as the batch simulation starts); with an
+        actuator lag the acting forces start at 0."""
+        x0 = initial_state(self.model, q0)
+        extra = self.n_x - x0.shape[-1]
+        return x0 if extra == 0 else np.concatenate([x0, np.zeros((*x0.shape[:-1], extra))], axis=-1)
 
     def outputs(
         self, x: np.ndarray, q: np.ndarray, qd: np.ndarray, f: np.ndarray | None = None

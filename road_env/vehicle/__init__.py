@@ -37,6 +37,7 @@ from road_env.vehicle.statespace import (
     channel_unit,
     discretize,
     state_space,
+    with_actuator_lag,
 )
 
 __all__ = [
@@ -67,4 +68,5 @@ __all__ = [
     "half_car",
     "quarter_car",
     "state_space",
+    "with_actuator_lag",
 ]

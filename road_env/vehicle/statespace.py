@@ -203,6 +203,32 @@ class DiscreteStateSpace:
         return y if f is None else y + f @ ss.Df.T
 
 
+def with_actuator_lag(ss: StateSpace, tau_s: float) -> StateSpace:
+    """``ss`` with a first-order lag ``τ ḟ = u − f`` [s] between the commanded corner forces ``u`` and the forces
+    ``f`` acting on the car: the state becomes ``[z; ż; f]`` (n_x + n_c) and the force input is ``u``.
+
+    ``A' = [[A, Bf], [0, −I/τ]]``, ``B'_f = [0; I/τ]``, ``C' = [C, Df]``, ``D'_f = 0`` (the outputs see the acting
+    force, not the command); road inputs unchanged. :func:`discretize` then holds ``u`` over a step (ZOH) and
+    integrates the lag exactly. ``tau_s`` > 0.
+    """
+    tau = positive("tau_s", tau_s, "s")
+    nx, nc = ss.A.shape[0], ss.Bf.shape[1]
+    A = np.block([[ss.A, ss.Bf], [np.zeros((nc, nx)), -np.eye(nc) / tau]])
+    pad = np.zeros((nc, nc))
+    return StateSpace(
+        A=A,
+        Bq=np.vstack([ss.Bq, pad]),
+        Bqd=np.vstack([ss.Bqd, pad]),
+        Bf=np.vstack([np.zeros((nx, nc)), np.eye(nc) / tau]),
+        C=np.hstack([ss.C, ss.Df]),
+        Dq=ss.Dq,
+        Dqd=ss.Dqd,
+        Df=np.zeros_like(ss.Df),
+        channels=ss.channels,
+        model=ss.model,
+    )
+
+
 def discretize(ss: StateSpace, dt: float) -> DiscreteStateSpace:
     """Exact discretisation with ``scipy.linalg.expm`` of the block matrix [[A, I, 0], [0, 0, I], [0, 0, 0]]·dt.
 
