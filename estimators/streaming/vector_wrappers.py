@@ -10,21 +10,22 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv, VectorWrapper
 
-from .features import RoadFeatures, env_settings, estimator_columns, extended_space
+from .features import RoadFeatures, env_settings
+from .preview import TrackPairFeatures, check_preview
 from .protocol import stepper
-from .wrappers import estimator_for_env
+from .wrappers import estimator_for_env, estimator_input, is_full_car, road_features, wrapped_space
 
 __all__ = ["RoadEstimateVectorObservation", "TrueRoadVectorObservation"]
 
 
 class _RoadVectorBase(VectorWrapper):
-    _features: RoadFeatures
+    _features: RoadFeatures | TrackPairFeatures
 
     def _init_space(self) -> None:
         env = self.env
         space = env.single_observation_space
         self._n_obs = space.shape[0]
-        self.single_observation_space = extended_space(space, self._features.size)
+        self.single_observation_space = wrapped_space(space, self._features, env_settings(env))
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
         self._prev_done = np.zeros(env.num_envs, dtype=bool)
 
@@ -83,35 +84,42 @@ class RoadEstimateVectorObservation(_RoadVectorBase):
         estimator: Any = None,
         *,
         preview_s: float | str | None = None,
-        n_preview: int = 8,
+        n_preview: int | None = None,
+        preview: str | None = None,
     ) -> None:
         super().__init__(env)
         st = env_settings(env)
+        n_points = n_preview if n_preview is not None else (8 if preview is None else 16)
+        check_preview(preview, preview_s, st.wheelbase, is_full_car(env))
         self.estimator = estimator = estimator_for_env(estimator, st)
-        self._cols = estimator_columns(st.sensors, estimator)
-        self._stepper = stepper(estimator, env.num_envs, len(self._cols))
-        self._features = RoadFeatures(
-            env.num_envs, st.dt, self._stepper.lag_steps, 0, preview_s, n_preview, st.wheelbase, st.v_min
+        self._cols, self._sign = estimator_input(st.sensors, estimator, preview)
+        self._k = self._cols.shape[0]  # estimator rows per sub-environment (tracks)
+        self._stepper = stepper(estimator, env.num_envs * self._k, self._cols.shape[1])
+        self._features = road_features(
+            env.num_envs, st, self._stepper.lag_steps, 0, preview, preview_s, n_points, is_full_car(env)
         )
         self._last = np.zeros((env.num_envs, self._features.size))
         self._init_space()
 
     def _clear(self, mask: np.ndarray) -> None:
-        self._stepper.reset(mask)
+        self._stepper.reset(np.repeat(mask, self._k))
 
     def _road(self, obs: np.ndarray, info: dict[str, Any], mask: np.ndarray | None) -> np.ndarray:
-        u = np.asarray(obs, np.float64)[:, self._cols]
+        n, k = obs.shape[0], self._k
+        u = (np.asarray(obs, np.float64)[:, self._cols] * self._sign).reshape(n * k, -1)
         if mask is not None and not mask.all():  # partial reset: step only the reset sub-environments
             st = self._stepper
+            rows = np.repeat(mask, k)
             if hasattr(st, "step_reset"):  # its state has a shared clock (FIR rings): a masked step
-                r = st.step_reset(u, mask)
+                r = st.step_reset(u, rows)
             else:
-                saved = _stepper_state(st, ~mask)
+                saved = _stepper_state(st, ~rows)
                 r = st.step(u)
-                _restore_stepper_state(st, ~mask, saved)
+                _restore_stepper_state(st, ~rows, saved)
         else:
             r = self._stepper.step(u)
-        return np.where(np.isfinite(r), r, 0.0)
+        r = np.where(np.isfinite(r), r, 0.0)
+        return r if k == 1 else r.reshape(n, k)
 
 
 class TrueRoadVectorObservation(_RoadVectorBase):
@@ -123,12 +131,15 @@ class TrueRoadVectorObservation(_RoadVectorBase):
         *,
         lag_s: float = 0.0,
         preview_s: float | str | None = None,
-        n_preview: int = 8,
+        n_preview: int | None = None,
+        preview: str | None = None,
     ) -> None:
         super().__init__(env)
         st = env_settings(env)
         L = round(lag_s / st.dt)
-        self._features = RoadFeatures(env.num_envs, st.dt, L, L, preview_s, n_preview, st.wheelbase, st.v_min)
+        n_points = n_preview if n_preview is not None else (8 if preview is None else 16)
+        self._n_tracks = 1 if preview is None else 2
+        self._features = road_features(env.num_envs, st, L, L, preview, preview_s, n_points, is_full_car(env))
         self._last = np.zeros((env.num_envs, self._features.size))
         self._init_space()
 
@@ -136,7 +147,8 @@ class TrueRoadVectorObservation(_RoadVectorBase):
         pass
 
     def _road(self, obs: np.ndarray, info: dict[str, Any], mask: np.ndarray | None) -> np.ndarray:
-        return np.asarray(info["road"], np.float64)[:, 0].copy()
+        r = np.asarray(info["road"], np.float64)
+        return r[:, 0].copy() if self._n_tracks == 1 else r[:, :2].copy()
 
 
 def _stepper_state(st: Any, mask: np.ndarray) -> dict[str, Any]:

@@ -17,6 +17,9 @@ The estimator reads its sensor channels (``estimator.sensors``) from the environ
 channels must be among the environment's ``sensors``. Its state is cleared on every reset. The batched
 versions (:mod:`estimators.streaming.vector_wrappers`) wrap the native vector environments (next-step autoreset)
 and give the same values per sub-environment, also across autoresets.
+
+With ``preview="wheelbase"`` (full car) the appended layout is instead the two-track spatial preview of
+:mod:`estimators.streaming.preview`: ``[..., l_0 … l_{N-1}, r_0 … r_{N-1}, lag_s, speed]``.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ from .features import (
     estimator_columns,
     extended_space,
 )
-from .protocol import stepper
+from .preview import TrackPairFeatures, check_preview, mirror_columns, preview_space
+from .protocol import estimator_sensors, stepper
 
 __all__ = ["RoadEstimateObservation", "TrueRoadObservation", "default_road_estimator"]
 
@@ -81,15 +85,45 @@ def estimator_for_env(estimator: Any, env: EnvSettings) -> Any:
     return estimator
 
 
+def road_features(
+    n_envs: int,
+    st: EnvSettings,
+    lag_steps: int,
+    delay: int,
+    preview: str | None,
+    preview_s: Any,
+    n_points: int,
+    full_car: bool,
+) -> RoadFeatures | TrackPairFeatures:
+    """The features object of a road wrapper: one track (``preview=None``) or the two-track preview."""
+    check_preview(preview, preview_s, st.wheelbase, full_car)
+    if preview is None:
+        return RoadFeatures(n_envs, st.dt, lag_steps, delay, preview_s, n_points, st.wheelbase, st.v_min)
+    return TrackPairFeatures(n_envs, st.dt, lag_steps, delay, n_points, st.wheelbase, st.v_min)  # type: ignore[arg-type]
+
+
+def wrapped_space(
+    space: gym.spaces.Box, features: RoadFeatures | TrackPairFeatures, st: EnvSettings
+) -> gym.spaces.Box:
+    """The observation space of a road wrapper around ``space``."""
+    if isinstance(features, TrackPairFeatures):
+        return preview_space(space, features.n_points, st.v_max)
+    return extended_space(space, features.size)
+
+
+def is_full_car(env: Any) -> bool:
+    return getattr(getattr(env.unwrapped, "config", None), "model", None) == "full"
+
+
 class _RoadObservationBase(gym.ObservationWrapper, RecordConstructorArgs):
-    _features: RoadFeatures
+    _features: RoadFeatures | TrackPairFeatures
 
     def _init_space(self) -> None:
         space = self.env.observation_space
         if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 1):
             raise TypeError(f"the wrapped observation space must be a 1-D Box, got {space}")
         self._n_obs = space.shape[0]
-        self.observation_space = extended_space(space, self._features.size)
+        self.observation_space = wrapped_space(space, self._features, env_settings(self.env))
 
     def _road(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         raise NotImplementedError
@@ -129,7 +163,9 @@ class RoadEstimateObservation(_RoadObservationBase):
     estimator: a fitted estimator (anything :func:`estimators.streaming.stepper` accepts); default
         :func:`default_road_estimator` for the environment's sensors.
     preview_s: None (no history), ``"wheelbase"`` (wheelbase / speed of the episode) or a time [s].
-    n_preview: history points (>= 2).
+    n_preview: history points (>= 2); with ``preview="wheelbase"`` the points per track (16 if not given).
+    preview: None or ``"wheelbase"``: the two-track spatial preview (:mod:`estimators.streaming.preview`;
+        the right track from the mirrored sensors; full car only; excludes ``preview_s``).
     """
 
     def __init__(
@@ -138,16 +174,21 @@ class RoadEstimateObservation(_RoadObservationBase):
         estimator: Any = None,
         *,
         preview_s: float | str | None = None,
-        n_preview: int = 8,
+        n_preview: int | None = None,
+        preview: str | None = None,
     ) -> None:
-        RecordConstructorArgs.__init__(self, estimator=estimator, preview_s=preview_s, n_preview=n_preview)
+        RecordConstructorArgs.__init__(
+            self, estimator=estimator, preview_s=preview_s, n_preview=n_preview, preview=preview
+        )
         gym.ObservationWrapper.__init__(self, env)
         st = env_settings(env)
+        n_points = n_preview if n_preview is not None else (8 if preview is None else 16)
+        check_preview(preview, preview_s, st.wheelbase, is_full_car(env))
         self.estimator = estimator = estimator_for_env(estimator, st)
-        self._cols = estimator_columns(st.sensors, estimator)
-        self._stepper = stepper(estimator, 1, len(self._cols))
-        self._features = RoadFeatures(
-            1, st.dt, self._stepper.lag_steps, 0, preview_s, n_preview, st.wheelbase, st.v_min
+        self._cols, self._sign = estimator_input(st.sensors, estimator, preview)
+        self._stepper = stepper(estimator, self._cols.shape[0], self._cols.shape[1])
+        self._features = road_features(
+            1, st, self._stepper.lag_steps, 0, preview, preview_s, n_points, is_full_car(env)
         )
         self._init_space()
 
@@ -155,13 +196,15 @@ class RoadEstimateObservation(_RoadObservationBase):
         self._stepper.reset()
 
     def _road(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        r = self._stepper.step(np.asarray(obs, np.float64)[self._cols][None, :])
-        return np.where(np.isfinite(r), r, 0.0)
+        u = np.asarray(obs, np.float64)[self._cols] * self._sign  # (1 or 2 tracks, n_sensors)
+        r = np.where(np.isfinite(r := self._stepper.step(u)), r, 0.0)
+        return r if r.size == 1 else r.reshape(1, 2)
 
 
 class TrueRoadObservation(_RoadObservationBase):
     """Oracle: append the true front-left road ``lag_s`` ago from ``info["road"]``, same layout as
-    :class:`RoadEstimateObservation` (``lag_s`` rounds to whole samples)."""
+    :class:`RoadEstimateObservation` (``lag_s`` rounds to whole samples); with ``preview="wheelbase"`` both
+    front wheels' roads in the two-track preview layout."""
 
     def __init__(
         self,
@@ -169,19 +212,37 @@ class TrueRoadObservation(_RoadObservationBase):
         *,
         lag_s: float = 0.0,
         preview_s: float | str | None = None,
-        n_preview: int = 8,
+        n_preview: int | None = None,
+        preview: str | None = None,
     ) -> None:
-        RecordConstructorArgs.__init__(self, lag_s=lag_s, preview_s=preview_s, n_preview=n_preview)
+        RecordConstructorArgs.__init__(
+            self, lag_s=lag_s, preview_s=preview_s, n_preview=n_preview, preview=preview
+        )
         gym.ObservationWrapper.__init__(self, env)
         st = env_settings(env)
         if not (math.isfinite(lag_s) and lag_s >= 0):
             raise ValueError(f"lag_s must be >= 0 [s], got {lag_s!r}")
         L = round(lag_s / st.dt)
-        self._features = RoadFeatures(1, st.dt, L, L, preview_s, n_preview, st.wheelbase, st.v_min)
+        n_points = n_preview if n_preview is not None else (8 if preview is None else 16)
+        self._n_tracks = 1 if preview is None else 2
+        self._features = road_features(1, st, L, L, preview, preview_s, n_points, is_full_car(env))
         self._init_space()
 
     def _clear(self) -> None:
         pass
 
     def _road(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        return np.asarray(info["road"], np.float64).reshape(-1)[:1]
+        r = np.asarray(info["road"], np.float64).reshape(-1)[: self._n_tracks]
+        return r if self._n_tracks == 1 else r.reshape(1, 2)
+
+
+def estimator_input(
+    env_sensors: tuple[str, ...], estimator: Any, preview: str | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Observation columns ``(n_tracks, n_inputs)`` and signs feeding the estimator: the left track, and with
+    a two-track ``preview`` also the mirrored car (:func:`~estimators.streaming.preview.mirror_columns`)."""
+    cols = estimator_columns(env_sensors, estimator)
+    if preview is None:
+        return cols[None, :], np.ones((1, cols.size))
+    mcols, msign = mirror_columns(env_sensors, tuple(estimator_sensors(estimator) or ()))
+    return np.stack([cols, mcols]), np.stack([np.ones(cols.size), msign])

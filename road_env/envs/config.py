@@ -43,10 +43,10 @@ from road_env.vehicle import (
 
 __all__ = [
     "ACTIVE_MAX_FORCE",
-    "MAX_ACTUATOR_LAG_S",
     "CONTROL_MODES",
     "DEFAULT_REWARD_WEIGHTS",
     "DEFAULT_SENSORS",
+    "MAX_ACTUATOR_LAG_S",
     "MAX_SPEED_KMH",
     "RENDER_MODES",
     "REWARD_TERMS",

@@ -235,7 +235,9 @@ class Plant:
         self.Mq1 = np.vstack([d.B1, C @ d.B1 + Dq + Dqd / dt])
         self.Mf = np.vstack([d.Bfd, C @ d.Bfd + Df])
         #: Suspension velocity D ż from the state (n_c, n_x).
-        self.Dv = np.hstack([np.zeros_like(model.D), model.D, np.zeros((self.n_c, self.n_x - 2 * model.n_dof))])
+        self.Dv = np.hstack(
+            [np.zeros_like(model.D), model.D, np.zeros((self.n_c, self.n_x - 2 * model.n_dof))]
+        )
 
         # Reward: terms = (y_r ⊙ y_r) @ W, last column their weighted sum (reward = −last column).
         terms = REWARD_TERMS[config.model]

@@ -79,7 +79,7 @@ def test_vector_env_equals_single_env_with_lag():
     rng = np.random.default_rng(5)
     for _ in range(25):  # the episode ends after 30 steps: no autoreset in between
         a = rng.uniform(-1, 1, (3, 4)).astype(np.float32)
-        obs_v, r_v, *_, info_v = vec.step(a)
+        obs_v, _r_v, *_, info_v = vec.step(a)
         steps = [e.step(a[i]) for i, e in enumerate(singles)]
         np.testing.assert_allclose(obs_v, np.array([s[0] for s in steps]), rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(info_v["state"], np.array([s[4]["state"] for s in steps]), rtol=1e-9,
