@@ -17,6 +17,9 @@ from .task import ACTIONS, REWARDS, ROAD_MODES
 
 __all__ = ["COMMANDS"]
 
+#: Tables of ``evaluate-agents``.
+TASKS = ("semi-active", "active-preview")
+
 TABLE_COLUMNS = [
     "controller",
     "road_class",
@@ -108,6 +111,13 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
         type=output_file((".json",)),
         help="write rows and summary as JSON (atomically)",
     )
+    p.add_argument(
+        "--task",
+        default="semi-active",
+        choices=TASKS,
+        help="semi-active: the semi-active agents table (default); active-preview: the active-suspension "
+        "preview ablation (docs/active_preview.md)",
+    )
     p.add_argument("--quick", action="store_true", help="1 episode per condition, short sweep (CI)")
     p.add_argument(
         "--episodes", type=int_at_least(1), default=None, help="episodes per condition (default 6, quick 1)"
@@ -116,9 +126,26 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-sweep", action="store_true", help="only B and C at 60 km/h")
 
 
+def _run_active_table(args: argparse.Namespace) -> int:
+    from road_env.cli import write_json_atomic
+
+    from .active.table import TABLE_COLUMNS as ACTIVE_COLUMNS
+    from .active.table import active_preview_table
+
+    t0 = time.perf_counter()
+    rows = active_preview_table(quick=args.quick)
+    print(format_table(rows, ACTIVE_COLUMNS))
+    print(f"\n({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_json_atomic(args.json, {"task": "active-preview", "rows": rows})
+    return 0
+
+
 def _run_eval(args: argparse.Namespace) -> int:
     from .evaluate import POLICY_DIR, evaluate, summarize, write_rows
 
+    if args.task == "active-preview":
+        return _run_active_table(args)
     t0 = time.perf_counter()
     rows = evaluate(
         quick=args.quick,

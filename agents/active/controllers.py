@@ -49,7 +49,9 @@ class PassiveActor:
         return np.zeros(4, np.float32)
 
 
-def active_metrics(actor: Any, env: Any, seed: int, options: dict[str, Any] | None = None) -> dict[str, float]:
+def active_metrics(
+    actor: Any, env: Any, seed: int, options: dict[str, Any] | None = None
+) -> dict[str, float]:
     """One episode: Wk RMS heave [m/s²], RMS pitch and roll acceleration [rad/s²], RMS dynamic tire load /
     static, RMS suspension travel [m] (after :data:`~agents.rollout.WARMUP_S`)."""
     base = env.unwrapped

@@ -102,7 +102,9 @@ def preview_lq_gain(
         a_r[o : o + n, o : o + n] = shift
         s0[wheel, o] = 1.0
         s1[wheel, o : o + n] = nxt[0]
-    rows = np.arange(plant.n_obs, plant.n_out)  # reward channels: heave, pitch, roll, tire forces, deflections
+    rows = np.arange(
+        plant.n_obs, plant.n_out
+    )  # reward channels: heave, pitch, roll, tire forces, deflections
     cy = plant.C[rows]
     dy = plant.Dq[rows] @ s0 + plant.Dqd[rows] @ (s1 - s0) / dt
     dyu = plant.Df[rows]
@@ -122,7 +124,9 @@ def preview_lq_gain(
     B[nx + n_r :] = bwd @ dyu[:1]
     y_s = np.hstack([cy, dy, np.zeros((cy.shape[0], nw))])  # reward channels from the state
     load = plant.model.static_load
-    scale = np.concatenate([[1.0, w["pitch"], w["roll"]], w["tire"] / load, np.full(nc, w["travel"] / TRAVEL_REF)])
+    scale = np.concatenate(
+        [[1.0, w["pitch"], w["roll"]], w["tire"] / load, np.full(nc, w["travel"] / TRAVEL_REF)]
+    )
     cz = scale[:, None] * y_s
     dz = scale[:, None] * dyu
     cz[0] = w["wk"] * (dw[0, 0] * y_s[0] + np.concatenate([np.zeros(nx + n_r), cw[0]]))

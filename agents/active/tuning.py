@@ -53,11 +53,16 @@ def tune_weights(kind: str, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SE
         w = {"travel": travel, "tire": tire}
         ctrl = PreviewLQController(env, preview="none" if kind == "now" else "buffer", weights=w)
         m = _mean([active_metrics(ctrl, env, s) for s in seeds])
-        ok = m["rel_dyn_tire_load"] <= passive["rel_dyn_tire_load"] and m["rms_travel_m"] <= passive["rms_travel_m"]
+        ok = (
+            m["rel_dyn_tire_load"] <= passive["rel_dyn_tire_load"]
+            and m["rms_travel_m"] <= passive["rms_travel_m"]
+        )
         if ok and (best is None or m["wk_rms_heave"] < best["wk_rms_heave"]):
             best = {"weights": w, **m}
     if best is None:
-        raise RuntimeError(f"no grid point keeps tire load and travel at passive for {kind} at {speed_kmh} km/h")
+        raise RuntimeError(
+            f"no grid point keeps tire load and travel at passive for {kind} at {speed_kmh} km/h"
+        )
     return {"kind": kind, "speed_kmh": speed_kmh, "passive": passive, **best}
 
 

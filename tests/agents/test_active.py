@@ -1,0 +1,86 @@
+"""The active-preview task: the force compensation is exact superposition, the preview LQ is stable and beats the
+same LQ without preview on a fixed seed, the LQG reads only sensors, and the quick table runs with the expected
+ordering."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from agents.active.controllers import ActiveSkyhook, PassiveActor, active_metrics
+from agents.active.env import ForceCompensation, make_active_env
+from agents.active.lq_preview import PreviewLQController, preview_lq_gain, rear_horizon_steps
+from agents.active.lqg import LQGController
+
+
+def test_force_compensation_recovers_the_passive_sensors():
+    env = make_active_env("none", duration_s=2.0)
+    comp = ForceCompensation(make_active_env("none", duration_s=2.0).unwrapped)
+    o_p, _ = env.reset(seed=4)
+    o_c, _ = comp.reset(seed=4)
+    np.testing.assert_allclose(o_c, o_p, rtol=0, atol=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        o_p, *_ = env.step(np.zeros(4, np.float32))
+        a = rng.uniform(-1, 1, 4).astype(np.float32)
+        o_c, *_, info = comp.step(a)
+        assert not np.allclose(info["raw_obs"], o_p)  # the forces do change what the sensors read
+        scale = np.maximum(np.abs(o_p), 1e-3)
+        np.testing.assert_allclose(o_c / scale, o_p / scale, rtol=0, atol=2e-5)
+
+
+@pytest.mark.parametrize(("h_front", "h_rear"), [(0, 0), (0, 13), (10, 23)])
+def test_preview_lq_closed_loop_is_stable(h_front, h_rear):
+    plant = make_active_env("none", duration_s=1.0).unwrapped.plant
+    K = preview_lq_gain(plant, h_front, h_rear)
+    assert K.shape[0] == 4 and np.all(np.isfinite(K))
+    # closed loop of the car part: x⁺ = (Ad − Bfd K_x) x with the road held at zero
+    nx = plant.n_x
+    eig = np.linalg.eigvals(plant.dss.Ad - plant.dss.Bfd @ K[:, :nx])
+    assert np.abs(eig).max() < 1.0
+
+
+def test_rear_horizon():
+    assert rear_horizon_steps(2.199, 60 / 3.6, 0.01) == 13
+    assert rear_horizon_steps(2.199, 60 / 3.6, 0.01, lag_s=0.13) == 0
+    assert rear_horizon_steps(2.199, 30 / 3.6, 0.01, lag_s=0.07) == 19
+
+
+def test_lq_preview_beats_lq_without_preview_on_a_fixed_seed():
+    env = make_active_env("true", duration_s=10.0)
+    now = active_metrics(PreviewLQController(env, preview="none"), env, 1000)
+    prev = active_metrics(PreviewLQController(env, preview="buffer"), env, 1000)
+    passive = active_metrics(PassiveActor(), env, 1000)
+    assert prev["wk_rms_heave"] < 0.9 * now["wk_rms_heave"] < 0.9 * passive["wk_rms_heave"]
+    assert prev["rms_pitch_acc"] < now["rms_pitch_acc"]
+
+
+def test_lqg_reads_only_the_sensors():
+    env = make_active_env("none", duration_s=6.0)
+    ctrl = LQGController(env)
+    obs, info = env.reset(seed=1000)
+    ctrl.reset()
+    blind = {"speed": info["speed"]}  # no state, no road
+    for _ in range(50):
+        obs, *_, info = env.step(ctrl.act(obs, blind))
+    m_lqg = active_metrics(LQGController(env), env, 1000)
+    m_sky = active_metrics(ActiveSkyhook(env, c_sky=300.0), env, 1000)
+    m_pas = active_metrics(PassiveActor(), env, 1000)
+    assert m_lqg["wk_rms_heave"] < 0.8 * min(m_pas["wk_rms_heave"], m_sky["wk_rms_heave"])
+
+
+def test_quick_table_cli(tmp_path):
+    out = tmp_path / "t.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "agents.cli", "evaluate-agents", "--task", "active-preview", "--quick", "--json",
+         str(out)], capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = {row["row"]: row for row in json.loads(out.read_text())["rows"]}
+    wk = {k: v["wk_rms_heave"] for k, v in rows.items()}
+    assert wk["true preview"] < wk["road now (LQ, true state)"] < wk["passive"]
+    assert wk["estimated preview, lag 0 s"] < wk["road now (LQ, true state)"]
+    assert rows["true preview"]["oracle_wk_rms_heave"] == wk["true preview"]
+    assert wk["shuffled buffer"] > wk["estimated preview, lag 0 s"]
