@@ -41,6 +41,12 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         help="policy file (.zip); checkpoints go next to it",
     )
     p.add_argument("--road", default="none", choices=ROAD_MODES, help="road information (default: none)")
+    p.add_argument(
+        "--task",
+        default="semi-active",
+        choices=TASKS,
+        help="semi-active (default) or active-preview (residual force on the LQG; docs/active_preview.md)",
+    )
     p.add_argument("--algo", default="sac", choices=("sac", "ppo"), help="SB3 algorithm (default: sac)")
     p.add_argument("--seed", type=int_at_least(0), default=0, help="training seed (default: 0)")
     p.add_argument(
@@ -99,6 +105,7 @@ def _run_train(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.no_progress,
         command="road-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+        task=args.task,
     )
     print(f"saved {args.out}: {rec['timesteps']} steps in {rec['train_s']} s")
     return 0

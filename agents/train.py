@@ -24,10 +24,21 @@ from road_env.atomic import atomic_path
 
 from .task import ENV_ID, make_task_env
 
-__all__ = ["ALGOS", "CONFIG_DIR", "load_hyperparams", "load_policy", "train_agent"]
+__all__ = [
+    "ACTIVE_TRAIN_ENV",
+    "ALGOS",
+    "CONFIG_DIR",
+    "TASKS",
+    "load_hyperparams",
+    "load_policy",
+    "train_agent",
+]
 
 CONFIG_DIR = Path(__file__).with_name("config")
 ALGOS = ("sac", "ppo")
+TASKS = ("semi-active", "active-preview")
+#: Training conditions of the active task (class B and C, 60 km/h, 10 s episodes).
+ACTIVE_TRAIN_ENV: dict[str, Any] = {"road_class": ("B", "C"), "speed_kmh": 60.0, "duration_s": 10.0}
 
 
 def load_hyperparams(algo: str, env_id: str = ENV_ID, overrides: dict[str, Any] | None = None) -> dict:
@@ -106,8 +117,11 @@ def train_agent(
     resume: bool = False,
     progress: bool = True,
     command: str | None = None,
+    task: str = "semi-active",
 ) -> dict[str, Any]:
-    """Train one agent; returns the sidecar record (also written to ``<out>.json``)."""
+    """Train one agent; returns the sidecar record (also written to ``<out>.json``). ``task``: one of
+    :data:`TASKS` (``"active-preview"``: :func:`agents.active.agent_env.make_agent_env`, training conditions
+    :data:`ACTIVE_TRAIN_ENV`; ``residual``, ``reward``, ``action`` are then not used)."""
     from stable_baselines3.common.monitor import Monitor
 
     torch.set_num_threads(1)
@@ -120,16 +134,24 @@ def train_agent(
     hp.pop("n_timesteps", None)
     policy = hp.pop("policy", "MlpPolicy")
     hp_record = copy.deepcopy(hp)  # SB3 edits policy_kwargs in place
-    env = Monitor(
-        make_task_env(
-            road,
-            residual=residual,
-            reward=reward,
-            action=action,
-            residual_scale=residual_scale,
-            **(env_kwargs or {}),
+    if task == "active-preview":  # the active task: a residual on the LQG (agents.active.agent_env)
+        from .active.agent_env import make_agent_env
+
+        env_kwargs = {**ACTIVE_TRAIN_ENV, **(env_kwargs or {})}
+        env = Monitor(make_agent_env(road, **env_kwargs))
+    elif task == "semi-active":
+        env = Monitor(
+            make_task_env(
+                road,
+                residual=residual,
+                reward=reward,
+                action=action,
+                residual_scale=residual_scale,
+                **(env_kwargs or {}),
+            )
         )
-    )
+    else:
+        raise ValueError(f"unknown task {task!r}; valid tasks: {TASKS}")
     env.reset(seed=seed)
     env.action_space.seed(seed)
     cls = _algo_class(algo)
@@ -154,6 +176,7 @@ def train_agent(
     _atomic(model.save, out)
     record = {
         "file": out.name,
+        "task": task,
         "algo": algo,
         "road": road,
         "residual": residual,

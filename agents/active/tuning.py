@@ -3,7 +3,8 @@
 The constraint "tire load and suspension travel no worse than passive" is handled as a Lagrangian: the LQ cost's
 tire and travel weights are its multipliers. :func:`tune_weights` searches them on a grid (:data:`GRID`) on
 *training* seeds (:data:`TUNING_SEEDS`, disjoint from the evaluation's held-out seeds) and keeps the pair with
-the lowest Wk RMS heave whose mean RMS tire load and travel stay at or below the passive car's on those seeds.
+the lowest Wk RMS heave whose mean RMS tire load and travel stay at or below the passive car's on those seeds
+(where no grid point does, the one with the smallest excess, flagged ``"feasible": false``).
 The tuned weights are shipped in :data:`WEIGHTS_FILE` (with the command that made them) so that the table does
 not re-tune; ``python -m agents.active.tuning`` rewrites it.
 """
@@ -29,8 +30,8 @@ __all__ = ["GRID", "KINDS", "TUNING_SEEDS", "WEIGHTS_FILE", "load_weights", "tun
 TUNING_SEEDS: tuple[int, ...] = (0, 1, 2, 3)
 #: (travel, tire) multipliers searched.
 GRID: dict[str, tuple[float, ...]] = {
-    "travel": (3.0, 4.5, 6.0, 8.0, 10.0, 12.0, 15.0),
-    "tire": (0.5, 1.0, 2.0, 3.0, 5.0),
+    "travel": (3.0, 4.5, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
+    "tire": (0.5, 1.0, 2.0, 3.0, 5.0, 8.0),
 }
 #: Information kinds with their own weights: road now only, and the wheelbase preview.
 KINDS: tuple[str, ...] = ("now", "preview")
@@ -49,21 +50,19 @@ def tune_weights(kind: str, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SE
     env = make_active_env(road, speed_kmh=speed_kmh, duration_s=_DURATION_S)
     passive = _mean([active_metrics(PassiveActor(), env, s) for s in seeds])
     best: dict[str, Any] | None = None
+    least: dict[str, Any] | None = None  # the smallest constraint excess, if no point is feasible
     for travel, tire in itertools.product(GRID["travel"], GRID["tire"]):
         w = {"travel": travel, "tire": tire}
         ctrl = PreviewLQController(env, preview="none" if kind == "now" else "buffer", weights=w)
         m = _mean([active_metrics(ctrl, env, s) for s in seeds])
-        ok = (
-            m["rel_dyn_tire_load"] <= passive["rel_dyn_tire_load"]
-            and m["rms_travel_m"] <= passive["rms_travel_m"]
+        excess = max(
+            m["rel_dyn_tire_load"] / passive["rel_dyn_tire_load"], m["rms_travel_m"] / passive["rms_travel_m"]
         )
-        if ok and (best is None or m["wk_rms_heave"] < best["wk_rms_heave"]):
-            best = {"weights": w, **m}
-    if best is None:
-        raise RuntimeError(
-            f"no grid point keeps tire load and travel at passive for {kind} at {speed_kmh} km/h"
-        )
-    return {"kind": kind, "speed_kmh": speed_kmh, "passive": passive, **best}
+        if excess <= 1.0 and (best is None or m["wk_rms_heave"] < best["wk_rms_heave"]):
+            best = {"weights": w, **m, "feasible": True}
+        if least is None or excess < least["excess"]:
+            least = {"weights": w, **m, "feasible": False, "excess": excess}
+    return {"kind": kind, "speed_kmh": speed_kmh, "passive": passive, **(best or least)}  # type: ignore[arg-type]
 
 
 def load_weights(kind: str, speed_kmh: float) -> dict[str, float]:

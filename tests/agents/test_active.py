@@ -84,3 +84,35 @@ def test_quick_table_cli(tmp_path):
     assert wk["estimated preview, lag 0 s"] < wk["road now (LQ, true state)"]
     assert rows["true preview"]["oracle_wk_rms_heave"] == wk["true preview"]
     assert wk["shuffled buffer"] > wk["estimated preview, lag 0 s"]
+
+
+def test_short_active_training_saves_loads_predicts(tmp_path):
+    from agents.active.agent_env import make_agent_env
+    from agents.train import load_policy, train_agent
+
+    out = tmp_path / "sac_active.zip"
+    env_kw = {"duration_s": 0.5}
+    rec = train_agent(out, task="active-preview", road="true", seed=2, timesteps=120, progress=False,
+                      overrides={"learning_starts": 40, "batch_size": 16}, env_kwargs=env_kw)  # fmt: skip
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert rec["timesteps"] >= 120 and side["task"] == "active-preview" and side["seed"] == 2
+    env = make_agent_env("true", **env_kw)
+    obs = [env.reset(seed=3)[0]]
+    for _ in range(20):
+        obs.append(env.step(env.action_space.sample())[0])
+    obs = np.array(obs)
+    a1 = load_policy(out).predict(obs, deterministic=True)[0]
+    a2 = load_policy(out, "sac").predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(a1, a2)
+    assert a1.shape == (len(obs), 4) and (np.abs(a1) <= 1).all()
+
+
+def test_zero_residual_is_the_lqg():
+    from agents.active.agent_env import make_agent_env
+
+    env = make_agent_env("none", duration_s=3.0)
+    zero = type("Zero", (), {"reset": lambda self: None, "act": lambda self, o, i: np.zeros(4, np.float32)})()
+    base = make_active_env("none", duration_s=3.0)
+    a = active_metrics(zero, env, 1000)
+    b = active_metrics(LQGController(base), base, 1000)
+    assert a == pytest.approx(b, rel=1e-9)
