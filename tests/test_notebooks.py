@@ -23,6 +23,7 @@ def test_there_are_notebooks():
         "01_reproduce_paper.ipynb",
         "02_estimate_from_csv.ipynb",
         "03_rl_downstream.ipynb",
+        "04_speed_advisory.ipynb",
     ]
 
 

@@ -12,7 +12,8 @@ standard deviation), beside the value of its *oracle*: the preview LQ given the 
 * ``shuffled``: the estimated (oracle: true) buffer of a random earlier time (:class:`ShuffledPreview`);
 * ``error e mm``: the true-road buffer plus a coloured error of e mm RMS (:class:`PreviewError`);
 * at 30 and 100 km/h: no road, road now, estimated and true preview;
-* ``look-ahead t s``: both axles see the true road t seconds ahead of the front axle (upper bound).
+* ``look-ahead t s``: both axles see the true road t seconds ahead of the front axle (upper bound);
+* the shipped RL agents (:func:`agent_rows`), each beside the LQ with the same information.
 
 LQ weights: the tuned multipliers of :mod:`agents.active.tuning` ("now" for road now and the LQG, "preview" for
 every preview row) at the row's speed.
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -128,11 +130,58 @@ def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float
     return out
 
 
+#: Shipped agents of the active task: ``active_<algo>_<road>_s<seed>.zip`` in ``agents/policies``.
+POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
+_AGENT_ORACLE = {
+    "none": _spec("lqg"),
+    "estimated": _spec("lq", "estimated", preview="buffer", lag=0.0),
+    "true": TRUE,
+}
+
+
+def agent_rows(
+    seeds: tuple[int, ...],
+    duration_s: float,
+    policy_dir: Path = POLICY_DIR,
+    oracle: Callable[[Spec], float] | None = None,
+) -> list[dict[str, Any]]:
+    """One row per (algorithm, road) of the shipped active agents at 60 km/h: mean over training seeds of each
+    policy's mean over the held-out ``seeds``; spread = standard deviation over training seeds."""
+    from ..rollout import PolicyActor
+    from ..train import load_policy
+    from .agent_env import make_agent_env
+
+    groups: dict[tuple[str, str], list[Path]] = {}
+    for f in sorted(policy_dir.glob("active_*_s*.zip")):
+        _, algo, road, _ = f.stem.split("_")
+        groups.setdefault((algo, road), []).append(f)
+    rows = []
+    for (algo, road), files in groups.items():
+        env = make_agent_env(road, road_class="B", speed_kmh=60.0, duration_s=duration_s)
+        per = []
+        for f in files:
+            actor = PolicyActor(load_policy(f, algo))
+            ms = [active_metrics(actor, env, s) for s in seeds]
+            per.append({k: float(np.mean([m[k] for m in ms])) for k in ms[0]})
+        mean = {k: float(np.mean([m[k] for m in per])) for k in per[0]}
+        spread = float(np.std([m["wk_rms_heave"] for m in per], ddof=1)) if len(per) > 1 else 0.0
+        rows.append({
+            "row": f"{algo.upper()} residual on LQG, road {road} ({len(files)} training seeds)",
+            "speed_kmh": 60.0,
+            **{k: round(x, 5) for k, x in mean.items()},
+            "wk_spread": round(spread, 5),
+            "oracle_wk_rms_heave": None if oracle is None else round(oracle(_AGENT_ORACLE[road]), 5),
+            "policies": [f.name for f in files],
+        })  # fmt: skip
+    return rows
+
+
 def active_preview_table(
     quick: bool = False, seeds: tuple[int, ...] | None = None, duration_s: float | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[str], None] | None = None, agents: bool = True,
 ) -> list[dict[str, Any]]:  # fmt: skip
-    """The rows of the table (module docstring); ``quick``: one held-out seed, 15 s, the 60 km/h core rows."""
+    """The rows of the table (module docstring); ``quick``: one held-out seed, 15 s, the 60 km/h core rows;
+    ``agents``: append the shipped agents' rows (:func:`agent_rows`)."""
     seeds = seeds or (QUICK_SEEDS if quick else EVAL_SEEDS)
     duration_s = duration_s or (15.0 if quick else 30.0)
     cache: dict[tuple[Spec, float], dict[str, float]] = {}
@@ -158,4 +207,9 @@ def active_preview_table(
             "seeds": list(seeds),
             "duration_s": duration_s,
         })  # fmt: skip
+    if agents:
+        now = get(NOW, 60.0)["wk_rms_heave"]
+        for r in agent_rows(seeds, duration_s, oracle=lambda sp: get(sp, 60.0)["wk_rms_heave"]):
+            r["vs_road_now_pct"] = round(100.0 * (r["wk_rms_heave"] / now - 1.0), 1)
+            rows.append(r)
     return rows
