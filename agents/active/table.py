@@ -15,8 +15,8 @@ standard deviation), beside the value of its *oracle*: the preview LQ given the 
 * ``look-ahead t s``: both axles see the true road t seconds ahead of the front axle (upper bound);
 * the shipped RL agents (:func:`agent_rows`), each beside the LQ with the same information.
 
-LQ weights: the tuned multipliers of :mod:`agents.active.tuning` ("now" for road now and the LQG, "preview" for
-every preview row) at the row's speed.
+LQ weights: every controller has its own tire/travel multipliers, tuned on training seeds so that both stay at
+passive (:mod:`agents.active.tuning`), so that rows compare at equal constraints.
 """
 
 from __future__ import annotations
@@ -59,7 +59,8 @@ def _spec(ctrl: str, road: str = "none", **kw: Any) -> Spec:
 
 
 NOW = _spec("lq", preview="none")
-TRUE = _spec("lq", "true", preview="buffer")
+TRUE = _spec("lq", "true", preview="buffer", lag=0.0)
+EST = _spec("lq", "estimated", preview="buffer", lag=0.0)
 
 
 def cases(quick: bool = False) -> list[tuple[str, float, Spec, Spec | None]]:
@@ -89,7 +90,7 @@ def cases(quick: bool = False) -> list[tuple[str, float, Spec, Spec | None]]:
             ("passive", v, _spec("passive"), None),
             ("no road (LQG on sensors)", v, _spec("lqg"), NOW),
             ("road now (LQ, true state)", v, NOW, NOW),
-            ("estimated preview, lag 0 s", v, _spec("lq", "estimated", preview="buffer"), TRUE),
+            ("estimated preview, lag 0 s", v, EST, TRUE),
             ("true preview", v, TRUE, TRUE),
         ]
     for t in (0.1, 0.2):
@@ -98,32 +99,45 @@ def cases(quick: bool = False) -> list[tuple[str, float, Spec, Spec | None]]:
     return rows
 
 
-def _actor(spec: dict[str, Any], env: Any, speed_kmh: float) -> Any:
-    ctrl = spec["ctrl"]
-    if ctrl == "passive":
+def spec_key(spec: Spec) -> str:
+    """The spec as a short stable string (the key of its tuned weights)."""
+    return ",".join(f"{k}={v}" for k, v in spec)
+
+
+def make_actor(spec: Spec, env: Any, weights: dict[str, float] | None) -> Any:
+    """The controller of ``spec`` on ``env`` with LQ ``weights`` (None: the shipped tuned ones are not used)."""
+    s = dict(spec)
+    if s["ctrl"] == "passive":
         return PassiveActor()
-    if ctrl == "lqg":
-        return LQGController(env, weights=load_weights("now", speed_kmh))
-    kind = "now" if spec.get("preview") == "none" else "preview"
+    if s["ctrl"] == "lqg":
+        return LQGController(env, weights=weights)
     return PreviewLQController(
         env,
-        preview=spec.get("preview", "none"),
-        h_front=int(spec.get("h_front", 0)),
-        source_lag_s=float(spec.get("lag", 0.0)),
-        weights=load_weights(kind, speed_kmh),
+        preview=s.get("preview", "none"),
+        h_front=int(s.get("h_front", 0)),
+        source_lag_s=float(s.get("lag", 0.0)),
+        weights=weights,
     )
 
 
-def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float) -> dict[str, float]:
+def make_env(spec: Spec, speed_kmh: float, duration_s: float, road_class: Any = "B") -> Any:
+    """The task env of ``spec`` (with its error / shuffle wrappers)."""
     s = dict(spec)
     env = make_active_env(
-        s["road"], speed_kmh=speed_kmh, duration_s=duration_s, estimator_lag_s=s.get("lag", 0.0)
-    )
+        s["road"], road_class=road_class, speed_kmh=speed_kmh, duration_s=duration_s,
+        estimator_lag_s=s.get("lag", 0.0),
+    )  # fmt: skip
     if s.get("error_mm"):
         env = PreviewError(env, s["error_mm"] * 1e-3, seed=7)
     if s.get("shuffle"):
         env = ShuffledPreview(env, seed=7)
-    actor = _actor(s, env, speed_kmh)
+    return env
+
+
+def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float) -> dict[str, float]:
+    env = make_env(spec, speed_kmh, duration_s)
+    weights = None if dict(spec)["ctrl"] == "passive" else load_weights(spec_key(spec), speed_kmh)
+    actor = make_actor(spec, env, weights)
     ms = [active_metrics(actor, env, seed) for seed in seeds]
     out = {k: float(np.mean([m[k] for m in ms])) for k in ms[0]}
     out["wk_spread"] = float(np.std([m["wk_rms_heave"] for m in ms], ddof=1)) if len(ms) > 1 else 0.0
@@ -134,7 +148,7 @@ def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float
 POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
 _AGENT_ORACLE = {
     "none": _spec("lqg"),
-    "estimated": _spec("lq", "estimated", preview="buffer", lag=0.0),
+    "estimated": EST,
     "true": TRUE,
 }
 
@@ -144,9 +158,11 @@ def agent_rows(
     duration_s: float,
     policy_dir: Path = POLICY_DIR,
     oracle: Callable[[Spec], float] | None = None,
+    max_per_group: int | None = None,
 ) -> list[dict[str, Any]]:
     """One row per (algorithm, road) of the shipped active agents at 60 km/h: mean over training seeds of each
-    policy's mean over the held-out ``seeds``; spread = standard deviation over training seeds."""
+    policy's mean over the held-out ``seeds``; spread = standard deviation over training seeds.
+    ``max_per_group``: evaluate only the first policies of each group (quick mode)."""
     from ..rollout import PolicyActor
     from ..train import load_policy
     from .agent_env import make_agent_env
@@ -155,6 +171,8 @@ def agent_rows(
     for f in sorted(policy_dir.glob("active_*_s*.zip")):
         _, algo, road, _ = f.stem.split("_")
         groups.setdefault((algo, road), []).append(f)
+    if max_per_group is not None:
+        groups = {k: v[:max_per_group] for k, v in groups.items()}
     rows = []
     for (algo, road), files in groups.items():
         env = make_agent_env(road, road_class="B", speed_kmh=60.0, duration_s=duration_s)
@@ -209,7 +227,8 @@ def active_preview_table(
         })  # fmt: skip
     if agents:
         now = get(NOW, 60.0)["wk_rms_heave"]
-        for r in agent_rows(seeds, duration_s, oracle=lambda sp: get(sp, 60.0)["wk_rms_heave"]):
+        oracle = lambda sp: get(sp, 60.0)["wk_rms_heave"]  # noqa: E731
+        for r in agent_rows(seeds, duration_s, oracle=oracle, max_per_group=1 if quick else None):
             r["vs_road_now_pct"] = round(100.0 * (r["wk_rms_heave"] / now - 1.0), 1)
             rows.append(r)
     return rows

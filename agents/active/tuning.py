@@ -1,7 +1,9 @@
 """Holding tire load and travel at passive levels: the LQ weights per information kind and speed.
 
 The constraint "tire load and suspension travel no worse than passive" is handled as a Lagrangian: the LQ cost's
-tire and travel weights are its multipliers. :func:`tune_weights` searches them on a grid (:data:`GRID`) on
+tire and travel weights are its multipliers, found for *every* controller of the table (each information
+condition and speed) so that the rows compare at equal constraints. :func:`tune_weights` searches them on a
+grid (:data:`GRID`) on
 *training* seeds (:data:`TUNING_SEEDS`, disjoint from the evaluation's held-out seeds) and keeps the pair with
 the lowest Wk RMS heave whose mean RMS tire load and travel stay at or below the passive car's on those seeds
 (where no grid point does, the one with the smallest excess, flagged ``"feasible": false``).
@@ -22,39 +24,35 @@ import numpy as np
 from road_env.cli import write_json_atomic
 
 from .controllers import PassiveActor, active_metrics
-from .env import make_active_env
-from .lq_preview import PreviewLQController
 
-__all__ = ["GRID", "KINDS", "TUNING_SEEDS", "WEIGHTS_FILE", "load_weights", "tune_weights"]
+__all__ = ["GRID", "TUNING_SEEDS", "WEIGHTS_FILE", "load_weights", "tune_weights"]
 
-TUNING_SEEDS: tuple[int, ...] = (0, 1, 2, 3)
+TUNING_SEEDS: tuple[int, ...] = (0, 1)
 #: (travel, tire) multipliers searched.
 GRID: dict[str, tuple[float, ...]] = {
-    "travel": (3.0, 4.5, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
+    "travel": (4.5, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
     "tire": (0.5, 1.0, 2.0, 3.0, 5.0, 8.0),
 }
-#: Information kinds with their own weights: road now only, and the wheelbase preview.
-KINDS: tuple[str, ...] = ("now", "preview")
-SPEEDS_KMH: tuple[float, ...] = (30.0, 60.0, 100.0)
 WEIGHTS_FILE = Path(__file__).resolve().parent.parent / "policies" / "active_lq_weights.json"
-_DURATION_S = 15.0
+_DURATION_S = 12.0
 
 
 def _mean(ms: list[dict[str, float]]) -> dict[str, float]:
     return {k: float(np.mean([m[k] for m in ms])) for k in ms[0]}
 
 
-def tune_weights(kind: str, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SEEDS) -> dict[str, Any]:
-    """The best feasible (travel, tire) weights of the LQ of ``kind`` at ``speed_kmh`` (module docstring)."""
-    road = "none" if kind == "now" else "true"
-    env = make_active_env(road, speed_kmh=speed_kmh, duration_s=_DURATION_S)
+def tune_weights(spec: Any, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SEEDS) -> dict[str, Any]:
+    """The best feasible (travel, tire) weights of the controller ``spec`` of :mod:`agents.active.table` at
+    ``speed_kmh`` (module docstring)."""
+    from .table import make_actor, make_env, spec_key
+
+    env = make_env(spec, speed_kmh, _DURATION_S)
     passive = _mean([active_metrics(PassiveActor(), env, s) for s in seeds])
     best: dict[str, Any] | None = None
     least: dict[str, Any] | None = None  # the smallest constraint excess, if no point is feasible
     for travel, tire in itertools.product(GRID["travel"], GRID["tire"]):
         w = {"travel": travel, "tire": tire}
-        ctrl = PreviewLQController(env, preview="none" if kind == "now" else "buffer", weights=w)
-        m = _mean([active_metrics(ctrl, env, s) for s in seeds])
+        m = _mean([active_metrics(make_actor(spec, env, w), env, s) for s in seeds])
         excess = max(
             m["rel_dyn_tire_load"] / passive["rel_dyn_tire_load"], m["rms_travel_m"] / passive["rms_travel_m"]
         )
@@ -62,30 +60,44 @@ def tune_weights(kind: str, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SE
             best = {"weights": w, **m, "feasible": True}
         if least is None or excess < least["excess"]:
             least = {"weights": w, **m, "feasible": False, "excess": excess}
-    return {"kind": kind, "speed_kmh": speed_kmh, "passive": passive, **(best or least)}  # type: ignore[arg-type]
+    return {"spec": spec_key(spec), "speed_kmh": speed_kmh, "passive": passive, **(best or least)}  # type: ignore[arg-type]
 
 
-def load_weights(kind: str, speed_kmh: float) -> dict[str, float]:
-    """The shipped tuned weights for ``kind`` at the nearest tuned speed."""
+def load_weights(key: str, speed_kmh: float) -> dict[str, float]:
+    """The shipped tuned weights of the controller ``key`` at ``speed_kmh``."""
     data = json.loads(WEIGHTS_FILE.read_text())
-    rows = [r for r in data["rows"] if r["kind"] == kind]
-    row = min(rows, key=lambda r: abs(r["speed_kmh"] - speed_kmh))
-    return dict(row["weights"])
+    for r in data["rows"]:
+        if r["spec"] == key and abs(r["speed_kmh"] - speed_kmh) < 1e-9:
+            return dict(r["weights"])
+    raise ValueError(f"no tuned LQ weights for {key!r} at {speed_kmh:g} km/h in {WEIGHTS_FILE}; run "
+                     "python -m agents.active.tuning")  # fmt: skip
 
 
 def main() -> int:
+    from .table import cases, spec_key
+
+    todo: dict[tuple[str, float], Any] = {}
+    for _, v, spec, oracle in cases():
+        for sp in (spec, oracle):
+            if sp is not None and dict(sp)["ctrl"] != "passive":
+                todo[spec_key(sp), v] = sp
     rows = []
-    for kind, v in itertools.product(KINDS, SPEEDS_KMH):
-        rows.append(tune_weights(kind, v))
+    if WEIGHTS_FILE.exists():  # resume: keep the rows already tuned
+        rows = [r for r in json.loads(WEIGHTS_FILE.read_text())["rows"] if "spec" in r]
+    done = {(r["spec"], r["speed_kmh"]) for r in rows}
+    for (key, v), sp in todo.items():
+        if (key, v) in done:
+            continue
+        rows.append(tune_weights(sp, v))
         print(json.dumps(rows[-1]), flush=True)
-    payload = {
-        "command": "python -m agents.active.tuning",
-        "seeds": list(TUNING_SEEDS),
-        "duration_s": _DURATION_S,
-        "grid": GRID,
-        "rows": rows,
-    }
-    write_json_atomic(WEIGHTS_FILE, payload)
+        payload = {
+            "command": "python -m agents.active.tuning",
+            "seeds": list(TUNING_SEEDS),
+            "duration_s": _DURATION_S,
+            "grid": GRID,
+            "rows": rows,
+        }
+        write_json_atomic(WEIGHTS_FILE, payload)
     return 0
 
 
