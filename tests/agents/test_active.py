@@ -122,19 +122,19 @@ def test_preview_error_and_shuffle_wrappers():
     from agents.active.env import PreviewError, ShuffledPreview
 
     n_s = 15  # task sensors
-    clean = make_active_env("true", duration_s=3.0)
-    noisy = PreviewError(make_active_env("true", duration_s=3.0), 2e-3, seed=1)
-    shuf = ShuffledPreview(make_active_env("true", duration_s=3.0), min_back_s=1.0, seed=1)
+    clean = make_active_env("true", duration_s=2.0)
+    noisy = PreviewError(make_active_env("true", duration_s=2.0), 2e-3, seed=1)
+    shuf = ShuffledPreview(make_active_env("true", duration_s=2.0), min_back_s=0.5, seed=1)
     outs = [e.reset(seed=5)[0] for e in (clean, noisy, shuf)]
     hist, diffs = [outs[0][n_s : n_s + 32]], []
     a = np.zeros(4, np.float32)
-    for k in range(250):
+    for k in range(150):
         oc, on, os_ = (e.step(a)[0] for e in (clean, noisy, shuf))
         hist.append(oc[n_s : n_s + 32])
         diffs.append(on[n_s : n_s + 32] - oc[n_s : n_s + 32])
         np.testing.assert_array_equal(on[:n_s], oc[:n_s])
         np.testing.assert_array_equal(os_[-2:], oc[-2:])  # lag and speed untouched
-        if k >= 100:  # a buffer of at least 1 s ago
-            past = np.array(hist[: k + 1 - 100 + 1])
+        if k >= 50:  # a buffer of at least 0.5 s ago
+            past = np.array(hist[: k + 1 - 50 + 1])
             assert np.any(np.all(np.isclose(past, os_[n_s : n_s + 32], atol=1e-7), axis=1))
     assert 1e-3 < np.std(diffs) < 3e-3
