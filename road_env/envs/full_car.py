@@ -126,6 +126,9 @@ class FullCarEnv(RoadEnv):
       docs/vehicle_nonlinear.md) in every control mode: semi-active scales the measured damper curve between
       its soft (500 N·s/m) and hard (6000 N·s/m) ends, active adds the actuator to the nonlinear damper.
     * ``reward_weights``: weight per reward term (missing terms keep their defaults, see Rewards).
+    * ``actuator_lag_s``: with ``control="active"`` on the linear car, the time constant [s] of a first-order
+      lag between the commanded and the acting force of each actuator (0, the default: none); the acting
+      forces [N] then follow the velocities in ``info["state"]``.
     * ``render_mode``: ``None``, ``"rgb_array"`` (a 600×400 side view, NumPy only) or ``"human"`` (pygame,
       ``pip install road-env[render]``); ``render_fps = 1/dt``.
 
