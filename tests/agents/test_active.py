@@ -1,0 +1,140 @@
+"""The active-preview task: the force compensation is exact superposition, the preview LQ is stable and beats the
+same LQ without preview on a fixed seed, the LQG reads only sensors, and the quick table runs with the expected
+ordering."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from agents.active.controllers import ActiveSkyhook, PassiveActor, active_metrics
+from agents.active.env import ForceCompensation, make_active_env
+from agents.active.lq_preview import PreviewLQController, preview_lq_gain, rear_horizon_steps
+from agents.active.lqg import LQGController
+
+
+def test_force_compensation_recovers_the_passive_sensors():
+    env = make_active_env("none", duration_s=2.0)
+    comp = ForceCompensation(make_active_env("none", duration_s=2.0).unwrapped)
+    o_p, _ = env.reset(seed=4)
+    o_c, _ = comp.reset(seed=4)
+    np.testing.assert_allclose(o_c, o_p, rtol=0, atol=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        o_p, *_ = env.step(np.zeros(4, np.float32))
+        a = rng.uniform(-1, 1, 4).astype(np.float32)
+        o_c, *_, info = comp.step(a)
+        assert not np.allclose(info["raw_obs"], o_p)  # the forces do change what the sensors read
+        scale = np.maximum(np.abs(o_p), 1e-3)
+        np.testing.assert_allclose(o_c / scale, o_p / scale, rtol=0, atol=2e-5)
+
+
+@pytest.mark.parametrize(("h_front", "h_rear"), [(0, 0), (0, 13), (10, 23)])
+def test_preview_lq_closed_loop_is_stable(h_front, h_rear):
+    plant = make_active_env("none", duration_s=1.0).unwrapped.plant
+    K = preview_lq_gain(plant, h_front, h_rear)
+    assert K.shape[0] == 4 and np.all(np.isfinite(K))
+    # closed loop of the car part: x⁺ = (Ad − Bfd K_x) x with the road held at zero
+    nx = plant.n_x
+    eig = np.linalg.eigvals(plant.dss.Ad - plant.dss.Bfd @ K[:, :nx])
+    assert np.abs(eig).max() < 1.0
+
+
+def test_rear_horizon():
+    assert rear_horizon_steps(2.199, 60 / 3.6, 0.01) == 13
+    assert rear_horizon_steps(2.199, 60 / 3.6, 0.01, lag_s=0.13) == 0
+    assert rear_horizon_steps(2.199, 30 / 3.6, 0.01, lag_s=0.07) == 19
+
+
+def test_lq_preview_beats_lq_without_preview_on_a_fixed_seed():
+    env = make_active_env("true", duration_s=10.0)
+    now = active_metrics(PreviewLQController(env, preview="none"), env, 1000)
+    prev = active_metrics(PreviewLQController(env, preview="buffer"), env, 1000)
+    passive = active_metrics(PassiveActor(), env, 1000)
+    assert prev["wk_rms_heave"] < 0.9 * now["wk_rms_heave"] < 0.9 * passive["wk_rms_heave"]
+    assert prev["rms_pitch_acc"] < now["rms_pitch_acc"]
+
+
+def test_lqg_reads_only_the_sensors():
+    env = make_active_env("none", duration_s=6.0)
+    ctrl = LQGController(env)
+    obs, info = env.reset(seed=1000)
+    ctrl.reset()
+    blind = {"speed": info["speed"]}  # no state, no road
+    for _ in range(50):
+        obs, *_, info = env.step(ctrl.act(obs, blind))
+    m_lqg = active_metrics(LQGController(env), env, 1000)
+    m_sky = active_metrics(ActiveSkyhook(env, c_sky=300.0), env, 1000)
+    m_pas = active_metrics(PassiveActor(), env, 1000)
+    assert m_lqg["wk_rms_heave"] < 0.8 * min(m_pas["wk_rms_heave"], m_sky["wk_rms_heave"])
+
+
+def test_quick_table_cli(tmp_path):
+    out = tmp_path / "t.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "agents.cli", "evaluate-agents", "--task", "active-preview", "--quick", "--json",
+         str(out)], capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = {row["row"]: row for row in json.loads(out.read_text())["rows"]}
+    wk = {k: v["wk_rms_heave"] for k, v in rows.items()}
+    assert wk["true preview"] < wk["road now (LQ, true state)"] < wk["passive"]
+    assert wk["estimated preview, lag 0 s"] < wk["road now (LQ, true state)"]
+    assert rows["true preview"]["oracle_wk_rms_heave"] == wk["true preview"]
+    assert wk["shuffled buffer"] > wk["estimated preview, lag 0 s"]
+
+
+def test_short_active_training_saves_loads_predicts(tmp_path):
+    from agents.active.agent_env import make_agent_env
+    from agents.train import load_policy, train_agent
+
+    out = tmp_path / "sac_active.zip"
+    env_kw = {"duration_s": 0.5}
+    rec = train_agent(out, task="active-preview", road="true", seed=2, timesteps=120, progress=False,
+                      overrides={"learning_starts": 40, "batch_size": 16}, env_kwargs=env_kw)  # fmt: skip
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert rec["timesteps"] >= 120 and side["task"] == "active-preview" and side["seed"] == 2
+    env = make_agent_env("true", **env_kw)
+    obs = [env.reset(seed=3)[0]]
+    for _ in range(20):
+        obs.append(env.step(env.action_space.sample())[0])
+    obs = np.array(obs)
+    a1 = load_policy(out).predict(obs, deterministic=True)[0]
+    a2 = load_policy(out, "sac").predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(a1, a2)
+    assert a1.shape == (len(obs), 4) and (np.abs(a1) <= 1).all()
+
+
+def test_zero_residual_is_the_lqg():
+    from agents.active.agent_env import make_agent_env
+
+    env = make_agent_env("none", duration_s=3.0)
+    zero = type("Zero", (), {"reset": lambda self: None, "act": lambda self, o, i: np.zeros(4, np.float32)})()
+    base = make_active_env("none", duration_s=3.0)
+    a = active_metrics(zero, env, 1000)
+    b = active_metrics(LQGController(base), base, 1000)
+    assert a == pytest.approx(b, rel=1e-9)
+
+
+def test_preview_error_and_shuffle_wrappers():
+    from agents.active.env import PreviewError, ShuffledPreview
+
+    n_s = 15  # task sensors
+    clean = make_active_env("true", duration_s=2.0)
+    noisy = PreviewError(make_active_env("true", duration_s=2.0), 2e-3, seed=1)
+    shuf = ShuffledPreview(make_active_env("true", duration_s=2.0), min_back_s=0.5, seed=1)
+    outs = [e.reset(seed=5)[0] for e in (clean, noisy, shuf)]
+    hist, diffs = [outs[0][n_s : n_s + 32]], []
+    a = np.zeros(4, np.float32)
+    for k in range(150):
+        oc, on, os_ = (e.step(a)[0] for e in (clean, noisy, shuf))
+        hist.append(oc[n_s : n_s + 32])
+        diffs.append(on[n_s : n_s + 32] - oc[n_s : n_s + 32])
+        np.testing.assert_array_equal(on[:n_s], oc[:n_s])
+        np.testing.assert_array_equal(os_[-2:], oc[-2:])  # lag and speed untouched
+        if k >= 50:  # a buffer of at least 0.5 s ago
+            past = np.array(hist[: k + 1 - 50 + 1])
+            assert np.any(np.all(np.isclose(past, os_[n_s : n_s + 32], atol=1e-7), axis=1))
+    assert 1e-3 < np.std(diffs) < 3e-3
