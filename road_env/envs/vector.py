@@ -66,7 +66,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ``max_episode_steps`` (episodes truncate after ``min(max_episode_steps, round(duration_s / dt))`` steps,
     exactly like a single environment under ``gymnasium.make``'s ``TimeLimit``). ``render_mode="rgb_array"``
     renders every sub-environment. ``precision="float32"`` runs the passive step's product (state and outputs)
-    in float32: the product takes half the time (the step, without the next episodes' synthesis, about 20 %
+    in float32 (the semi-active, active and nonlinear modes ignore it): the product takes half the time (the step, without the next episodes' synthesis, about 20 %
     less for 1024 full cars), off the float64 step by < 1e-4 of each channel's RMS (tested; roads and noise
     unchanged, ``info["state"]`` and rewards still float64 arrays); the default ``"float64"`` agrees with the
     single environment to rounding.
@@ -164,7 +164,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         # [road (2 n_c); state (n_x); outputs (n_out)] take turns: a step reads rows [:2 n_c + n_x] of one and
         # its product lands in rows [2 n_c:] of the other, so the new state is already in place for the next
         # step (no copies of the state between steps).
-        dtype = np.dtype(precision)
+        # the precision applies to the passive linear step only (the other modes step in float64)
+        dtype = np.dtype(precision if self._passive and self._nl is None else "float64")
         self._M = np.hstack([p.Mq0, p.Mq1, p.Mx]).astype(dtype)
         rows = 2 * nc + nx + p.n_out
         self._bufs = (np.zeros((rows, n), dtype), np.zeros((rows, n), dtype))
@@ -476,7 +477,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         names = self._mask_names.get(len(info))
         if names is None:  # the mask keys of these info keys, and of the reward terms (built once)
             terms = self.plant.reward_terms
-            names = self._mask_names[len(info)] = ([f"_{key}" for key in info], [(t, f"_{t}") for t in terms])
+            pairs = [(name, f"_{name}") for name in terms]
+            names = self._mask_names[len(info)] = ([f"_{key}" for key in info], pairs)
         keys, terms = names
         n_masks = len(keys) + (len(terms) + 1 if cost is not None else 0)
         if cost is not None and mask is self._all:  # a step on which no sub-environment was reset

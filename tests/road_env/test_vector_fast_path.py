@@ -92,3 +92,14 @@ def test_pickled_env_continues_identically_through_resets():
         e.reset(seed=[None, 2, None], options={"reset_mask": np.array([False, True, False])})
         runs.append(out + [e.step(zero)[0] for _ in range(3)])
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_precision_is_ignored_off_the_passive_linear_step():
+    kw = {"num_envs": 3, "duration_s": 0.1, "control": "semi_active"}
+    runs = []
+    for p in ("float64", "float32"):
+        env = gym.make_vec("road_env/QuarterCar-v0", precision=p, **kw)
+        env.reset(seed=1)
+        acts = np.random.default_rng(2).uniform(-1, 1, (5, 3, 1)).astype(np.float32)
+        runs.append(np.array([env.step(a)[4]["state"] for a in acts]))
+    np.testing.assert_array_equal(runs[0], runs[1])
