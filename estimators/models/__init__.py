@@ -10,12 +10,16 @@ kind                  model
 ``narx``              :class:`~estimators.models.narx.NARXEstimator` — the paper's NARX network
 ``bp``                :class:`~estimators.models.bp.BPEstimator` — static MLP baseline
 ``arx``               :class:`~estimators.models.arx.ARXEstimator` — linear ARX baseline
+``neural``            :class:`~estimators.models.neural_residual.NeuralResidualEstimator` — the linear
+                      filter plus a causal TCN residual (deployable on the nonlinear car)
+``bank``              :class:`~estimators.models.wiener_bank.WienerBankEstimator` — linear filters
+                      scheduled by the running RMS of the accelerations (baseline)
 ====================  ==================================================================================
 
 Models are imported lazily (``import estimators.models`` does not import torch).
 
 >>> sorted(KINDS)
-['arx', 'bp', 'kalman', 'narx', 'wiener']
+['arx', 'bank', 'bp', 'kalman', 'narx', 'neural', 'wiener']
 >>> estimator_class("wiener").__name__
 'WienerEstimator'
 """
@@ -35,6 +39,8 @@ KINDS: dict[str, tuple[str, str]] = {
     "narx": ("estimators.models.narx", "NARXEstimator"),
     "bp": ("estimators.models.bp", "BPEstimator"),
     "arx": ("estimators.models.arx", "ARXEstimator"),
+    "neural": ("estimators.models.neural_residual", "NeuralResidualEstimator"),
+    "bank": ("estimators.models.wiener_bank", "WienerBankEstimator"),
 }
 
 

@@ -339,6 +339,14 @@ class WienerEstimator(RoadEstimator):
         out[:, : max(0, W - 1 - L)] = np.nan
         return out
 
+    def stream_batch(self, u: np.ndarray) -> np.ndarray:
+        """The estimate as the stepper returns it, at every input sample ``k`` (of the road at ``k − L``), with
+        zero input before the record: ``(n_records, T)`` for ``u`` ``(n_records, T, n_sensors)``, no NaN."""
+        self._check_is_fitted()
+        W, L = self.n_taps_, self.lag_steps_
+        pad = np.concatenate([np.zeros((u.shape[0], W - 1, u.shape[2])), u], axis=1)
+        return self.predict_batch(pad)[:, W - 1 - L : W - 1 - L + u.shape[1]]
+
     # ------------------------------------------------------------------ streaming
     def stepper(self, n_envs: int = 1) -> Any:
         """The FIR step by step for ``n_envs`` environments (:class:`~estimators.streaming.fir.FIRStepper`),

@@ -19,10 +19,14 @@ from estimators import (
     load_estimator,
 )
 from estimators.models import KINDS, estimator_class
+from estimators.models.neural_residual import NeuralResidualEstimator
+from estimators.models.wiener_bank import WienerBankEstimator
 from road_env.simulate import simulate
 
 SENSORS = ("heave_acc", "pitch_acc")
 LAG_S = 0.05  # 5 samples
+
+_SMALL_LINEAR = {"window_s": 0.5, "weighting": "full"}
 
 #: A small instance of every registered kind, at the same lag, reading the same sensors.
 FACTORIES = {
@@ -31,6 +35,10 @@ FACTORIES = {
     "narx": lambda: NARXEstimator(hidden_sizes=(3,), epochs=8, sensors=SENSORS, dt=0.01, lag_s=LAG_S),
     "bp": lambda: BPEstimator(hidden_sizes=(3,), epochs=8, sensors=SENSORS, dt=0.01, lag_s=LAG_S),
     "arx": lambda: ARXEstimator(sensors=SENSORS, dt=0.01, lag_s=LAG_S),
+    "neural": lambda: NeuralResidualEstimator(
+        SENSORS, lag_s=LAG_S, linear=_SMALL_LINEAR, channels=4, n_layers=3, epochs=2, batch_size=1
+    ),
+    "bank": lambda: WienerBankEstimator(SENSORS, lag_s=LAG_S, linear=_SMALL_LINEAR, n_bins=2),
 }
 
 
