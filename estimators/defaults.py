@@ -7,6 +7,9 @@ its training time and the held-out figures it reached (causal band R, full-band 
 Every consumer — the observation wrappers, ``road-env estimate`` and ``road-env evaluate`` — chooses through
 :func:`select_default`:
 
+0. the estimator kind: the one that measured best on a held-out mix of the linear and the nonlinear car
+   (``shipped/selection.json``, written by ``road-env measure-defaults``; :func:`best_kind`), where a file of
+   that kind is shipped for the sensors and lag, else the linear filter (``wiener``);
 1. the first sensor set of :data:`SENSOR_PREFERENCE` whose channels are all available (three body channels
    beat two; a speed-scheduled variant is preferred where the consumer trusts its speed signal — an
    environment's exact speed, not a GPS log's, which may leave the 30–100 km/h training range where a
@@ -28,6 +31,7 @@ from typing import Any
 __all__ = [
     "SENSOR_PREFERENCE",
     "SHIPPED_DIR",
+    "best_kind",
     "default_entries",
     "default_estimator",
     "select_default",
@@ -35,6 +39,7 @@ __all__ = [
 
 SHIPPED_DIR = Path(__file__).with_name("shipped")
 INDEX = SHIPPED_DIR / "defaults.json"
+SELECTION = SHIPPED_DIR / "selection.json"
 
 #: Sensor sets of the shipped estimators, most informative first.
 SENSOR_PREFERENCE: tuple[tuple[str, ...], ...] = (
@@ -52,33 +57,57 @@ def default_entries() -> list[dict[str, Any]]:
     return json.loads(INDEX.read_text())["estimators"]
 
 
-def _shipped_lags(sensors: tuple[str, ...]) -> list[float]:
-    return sorted(float(e["lag_s"]) for e in default_entries() if tuple(e["sensors"]) == sensors)
+def best_kind() -> str:
+    """The estimator kind that measured best on the held-out mix of both cars (``shipped/selection.json``);
+    ``"wiener"`` when no measurement is shipped."""
+    if not SELECTION.exists():
+        return "wiener"
+    return str(json.loads(SELECTION.read_text())["best"])
 
 
-def default_estimator(sensors: Sequence[str] = ("heave_acc", "pitch_acc"), lag_s: float = 0.5) -> Any:
+def _kind(e: dict[str, Any]) -> str:
+    return str(e.get("kind", "wiener"))
+
+
+def _shipped_lags(sensors: tuple[str, ...], kind: str = "wiener") -> list[float]:
+    return sorted(
+        float(e["lag_s"]) for e in default_entries() if tuple(e["sensors"]) == sensors and _kind(e) == kind
+    )
+
+
+def default_estimator(
+    sensors: Sequence[str] = ("heave_acc", "pitch_acc"), lag_s: float = 0.5, kind: str | None = None
+) -> Any:
     """Load the shipped estimator for exactly ``sensors`` at ``lag_s`` [s].
 
     ``predict(u)`` takes ``(T, n_sensors)`` SI signals sampled at dt = 0.01 s (columns in the order of
     ``sensors``) and returns the front-left road [m] aligned with the input: element k estimates the road at
     sample k; the last ``lag_s / 0.01`` (and the first window) samples are NaN. One model serves 30–100 km/h and
-    classes A–E (it is linear, so road amplitude needs no scaling).
+    classes A–E. ``kind``: ``"wiener"``, ``"neural"``, ``"bank"``, or None for :func:`best_kind` where it is
+    shipped for these sensors and lag (else the linear filter).
     """
     from estimators.models import load_estimator
 
     key = tuple(sensors)
     entries = default_entries()
-    for e in entries:
-        if tuple(e["sensors"]) == key and abs(float(e["lag_s"]) - float(lag_s)) < 1e-9:
-            return load_estimator(SHIPPED_DIR / e["file"])
-    have = sorted({(",".join(e["sensors"]), float(e["lag_s"])) for e in entries})
+    kinds = [kind] if kind is not None else list(dict.fromkeys([best_kind(), "wiener"]))
+    for k in kinds:
+        for e in entries:
+            if _kind(e) == k and tuple(e["sensors"]) == key and abs(float(e["lag_s"]) - float(lag_s)) < 1e-9:
+                return load_estimator(SHIPPED_DIR / e["file"])
+    have = sorted({(_kind(e), ",".join(e["sensors"]), float(e["lag_s"])) for e in entries})
     raise ValueError(
-        f"no shipped estimator for sensors={key} lag_s={lag_s!r}; available (sensors, lag_s): {have}"
+        f"no shipped {kind or 'default'} estimator for sensors={key} lag_s={lag_s!r}; available (kind, sensors, "
+        f"lag_s): {have}"
     )
 
 
 def select_default(
-    available: Sequence[str], *, lag: str | float = "shortest", speed_scheduled: bool = True
+    available: Sequence[str],
+    *,
+    lag: str | float = "shortest",
+    speed_scheduled: bool = True,
+    kind: str | None = None,
 ) -> Any:
     """The shipped estimator the project's policy picks for the ``available`` channels (module docstring).
 
@@ -90,6 +119,8 @@ def select_default(
         Which shipped lag to take, or an exact lag [s].
     speed_scheduled : bool
         Whether the speed-scheduled variants may be chosen (the consumer's ``speed`` is exact and in range).
+    kind : str or None
+        Estimator kind; None: :func:`best_kind` where it is shipped for a sensor set and lag, else ``"wiener"``.
 
     Raises
     ------
@@ -99,18 +130,20 @@ def select_default(
     have = set(available)
     if lag not in ("shortest", "longest") and not isinstance(lag, (int, float)):
         raise ValueError(f"lag={lag!r} is not valid; choose 'shortest', 'longest' or a lag in seconds")
-    for cand in SENSOR_PREFERENCE:
-        if not set(cand) <= have or ("speed" in cand and not speed_scheduled):
-            continue
-        lags = _shipped_lags(cand)
-        if not lags:
-            continue
-        if lag == "shortest":
-            return default_estimator(cand, lags[0])
-        if lag == "longest":
-            return default_estimator(cand, lags[-1])
-        if any(abs(v - float(lag)) < 1e-9 for v in lags):
-            return default_estimator(cand, float(lag))
+    kinds = [kind] if kind is not None else list(dict.fromkeys([best_kind(), "wiener"]))
+    for k in kinds:
+        for cand in SENSOR_PREFERENCE:
+            if not set(cand) <= have or ("speed" in cand and not speed_scheduled):
+                continue
+            lags = _shipped_lags(cand, k)
+            if not lags:
+                continue
+            if lag == "shortest":
+                return default_estimator(cand, lags[0], kind=k)
+            if lag == "longest":
+                return default_estimator(cand, lags[-1], kind=k)
+            if any(abs(v - float(lag)) < 1e-9 for v in lags):
+                return default_estimator(cand, float(lag), kind=k)
     need = [list(c) for c in SENSOR_PREFERENCE if not ("speed" in c and not speed_scheduled)]
     raise ValueError(
         f"no shipped estimator reads the channels {sorted(have)} at lag {lag!r}; the shipped ones need one of "

@@ -32,6 +32,12 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         help="model file to write (atomically), e.g. model.pt",
     )
     p.add_argument(
+        "--kind",
+        choices=("wiener", "bank", "neural"),
+        default="wiener",
+        help="wiener: linear filter (default); bank: RMS-scheduled linear filters; neural: linear + TCN residual",
+    )
+    p.add_argument(
         "--sensors", type=csv_names, default=("heave_acc", "pitch_acc"), help="comma-separated channels"
     )
     p.add_argument(
@@ -41,7 +47,7 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         "--hours",
         type=float_in(0.0, 1000.0, low_open=True, unit="h"),
         default=1.0,
-        help="hours of simulated driving (default 1)",
+        help="hours of simulated driving (default 1; neural/bank: of the linear car)",
     )
     p.add_argument("--seed", type=int_at_least(0), default=0, help="training seed (train split streams)")
     p.add_argument(
@@ -73,7 +79,16 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         help="speed schedule degree (>0 adds a speed input)",
     )
     p.add_argument(
-        "--epochs", type=int_at_least(1), default=1, help="passes over the data (a linear LS fit needs 1)"
+        "--epochs",
+        type=int_at_least(1),
+        default=None,
+        help="passes over the data (wiener: 1, a linear LS fit; neural: Adam epochs, default 12)",
+    )
+    p.add_argument(
+        "--hours-nonlinear",
+        type=float_in(0.0, 1000.0, unit="h"),
+        default=1.0,
+        help="neural/bank: hours of the nonlinear car (--hours is then the linear car's; default 1)",
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint OUT.ckpt")
     p.add_argument("--quick", action="store_true", help="6 minutes of driving (smoke test)")
@@ -91,7 +106,9 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
 def _run_train(args: argparse.Namespace) -> int:
     from estimators.training.wiener import TrainConfig, held_out_scores, train_estimator
 
-    if args.epochs != 1:
+    if args.kind != "wiener":
+        return _run_train_learned(args)
+    if args.epochs not in (None, 1):
         raise ValueError(
             f"--epochs={args.epochs}: the Wiener fit is exact least squares in one pass; only 1 is valid"
         )
@@ -124,7 +141,57 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _register(args: argparse.Namespace, est, cfg, info: dict, scores: dict) -> None:
+def _run_train_learned(args: argparse.Namespace) -> int:
+    """``--kind neural`` / ``--kind bank``: trained on both cars (:mod:`estimators.training.residual`)."""
+    from estimators.evaluation.selection import held_out_mix
+    from estimators.training.residual import ResidualTrainConfig, train_bank, train_neural
+
+    check_distinct_outputs({"--out": args.out, "--json": args.json, "--register": args.register})
+    if args.kind == "bank" and args.resume:
+        raise ValueError("--resume: the bank is one least-squares pass and has no checkpoint; drop --resume")
+    cfg = ResidualTrainConfig(
+        sensors=tuple(args.sensors),
+        lag_s=args.lag_s,
+        hours_linear=0.02 if args.quick else args.hours,
+        hours_nonlinear=0.03 if args.quick else args.hours_nonlinear,
+        seed=args.seed,
+        road_classes=tuple(args.classes),
+        speeds_kmh=tuple(args.speeds),
+        noises=tuple(args.noises),
+        **({"epochs": args.epochs} if args.epochs else {}),
+        **({"record_s": 30.0, "chunk": 3} if args.quick else {}),
+    )
+    if args.kind == "neural":
+        est, info = train_neural(cfg, args.out, resume=args.resume)
+    else:
+        est, info = train_bank(cfg, args.out)
+    scores = held_out_mix(est, seed=args.seed)
+    print(f"trained on {info['hours']:.2f} h (both cars) in {info['train_s']:.1f} s -> {args.out}")
+    print(
+        "held-out mix (test split, classes A-E, 60/100 km/h, 5 % noise, causal 30 m band): "
+        + ", ".join(f"{k} {v:.3f}" for k, v in scores.items())
+    )
+    if args.json:
+        write_json_atomic(args.json, {"config": cfg.as_json(), "info": info, "held_out": scores})
+    if args.register:
+        _register(args, est, cfg, info, scores, kind=args.kind, conditions=HELD_OUT_MIX)
+    return 0
+
+
+HELD_OUT_MIX = (
+    "test split, linear and nonlinear car, classes A-E, 60 and 100 km/h, 5 % noise, causal 30 m band"
+)
+
+
+def _register(
+    args: argparse.Namespace,
+    est,
+    cfg,
+    info: dict,
+    scores: dict,
+    kind: str = "wiener",
+    conditions: str | None = None,
+) -> None:
     import json
     import shlex
     import sys
@@ -133,6 +200,7 @@ def _register(args: argparse.Namespace, est, cfg, info: dict, scores: dict) -> N
     data = json.loads(index.read_text()) if index.exists() else {"estimators": []}
     rel = Path(args.out).resolve().relative_to(index.parent.resolve()).as_posix()
     entry = {
+        **({"kind": kind} if kind != "wiener" else {}),
         "file": rel,
         "sensors": list(est.sensors),
         "lag_s": cfg.lag_s,
@@ -141,12 +209,15 @@ def _register(args: argparse.Namespace, est, cfg, info: dict, scores: dict) -> N
         "hours": info["hours"],
         "config": cfg.as_json(),
         "held_out": {
-            "conditions": "test split, 60 km/h, classes B and C (4 records x 60 s each), 5 % noise, causal 30 m band",
+            "conditions": conditions
+            or "test split, 60 km/h, classes B and C (4 records x 60 s each), 5 % noise, causal 30 m band",
             **scores,
         },
     }
     data["estimators"] = [e for e in data["estimators"] if e["file"] != rel] + [entry]
-    data["estimators"].sort(key=lambda e: (len(e["sensors"]), e["sensors"], e["lag_s"]))
+    data["estimators"].sort(
+        key=lambda e: (e.get("kind", "wiener") != "wiener", len(e["sensors"]), e["sensors"], e["lag_s"])
+    )
     write_json_atomic(index, data)
 
 
@@ -165,6 +236,15 @@ def _configure_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--classes", type=csv_names, help="restrict to these road classes, e.g. B,C")
     p.add_argument("--speeds", type=csv_floats, help="restrict to these speeds [km/h], e.g. 60")
     p.add_argument("--noises", type=csv_floats, help="restrict to these noise levels, e.g. 0.05")
+    p.add_argument("--cars", type=_cars, help="restrict to these cars: linear, nonlinear (default both)")
+
+
+def _cars(text: str) -> tuple[str, ...]:
+    names = csv_names(text)
+    bad = [n for n in names if n not in ("linear", "nonlinear")]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown car {bad[0]!r}; choose from linear, nonlinear")
+    return names
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
@@ -178,6 +258,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         classes=args.classes,
         speeds=args.speeds,
         noises=args.noises,
+        cars=args.cars,
     )
     print(
         "P2 (deployable, causal 30 m band: forward-only high-pass of estimate and reference) and P3 (offline, "
@@ -196,6 +277,32 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_measure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int_at_least(0), default=0, help="held-out seed")
+    p.add_argument(
+        "--out",
+        metavar="PATH",
+        type=_JSON,
+        default=None,
+        help="where to write the measurement (default: estimators/shipped/selection.json)",
+    )
+
+
+def _run_measure(args: argparse.Namespace) -> int:
+    from estimators.defaults import SELECTION
+    from estimators.evaluation.selection import measure_kinds
+
+    result = measure_kinds(seed=args.seed)
+    print(format_table(result["rows"], ["kind", "sensors", "lag_s", "car", "R_band", "R_band_std"]))
+    print(
+        f"best on the mix: {result['best']} (mean R_band "
+        + ", ".join(f"{k} {v:.4f}" for k, v in result["mean_R_band"].items())
+        + ")"
+    )
+    write_json_atomic(args.out or SELECTION, result)
+    return 0
+
+
 COMMANDS = [
     Command(
         "train-estimator",
@@ -208,5 +315,11 @@ COMMANDS = [
         "P2 (lags 0, wheelbase/speed, 0.5 s) and P3 scores of every estimator next to the bounds",
         _configure_evaluate,
         _run_evaluate,
+    ),
+    Command(
+        "measure-defaults",
+        "score every shipped kind on a held-out mix of both cars and record the best (selection.json)",
+        _configure_measure,
+        _run_measure,
     ),
 ]

@@ -17,6 +17,11 @@ Methods (one row each):
 ``kalman``        fixed-lag Kalman filter told the vehicle, speed, class and noise (``KalmanRoadEstimator``).
 ``narx``          the paper's NARX (input/feedback delays 1:2, 10 logsig), trained closed loop (Adam) on mixed
                   driving; ``bp`` the static MLP and ``arx`` the linear ARX baselines, trained the same way.
+``bank``          linear filters blended by the running RMS of the accelerations (amplitude scheduling).
+``neural``        the linear filter plus a causal TCN residual, trained on both cars (shipped lags only).
+Nonlinear car (``car`` = nonlinear): the same rows; the reference is ``linear_retrained``, the linear filter
+retrained on the nonlinear car at exactly the row's class, speed and noise (no analytic bound exists).
+``R_band_std``: the spread (sample std) of the band R over the held-out records.
 P3: ``wiener_offline`` (two-sided window, 2 s of future), ``kalman_rts`` (RTS smoother).
 Mismatch rows: true vehicle with masses and stiffnesses ±20 % off nominal; the Kalman filter assumes nominal,
 ``wiener`` is the nominal-trained model and ``wiener_retrained`` is trained on data logged from the true vehicle.
@@ -32,31 +37,28 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from estimators.defaults import default_entries, default_estimator
-from estimators.models.arx import ARXEstimator
 from estimators.models.base import torch_single_thread
-from estimators.models.bp import BPEstimator
 from estimators.models.kalman import KalmanRoadEstimator
-from estimators.models.narx import NARXEstimator
-from estimators.models.wiener import WienerEstimator
-from estimators.training.wiener import TrainConfig, chunk_records, train_estimator
 from road_env.vehicle import FullCarParams
 
 from .bound import physical_limit
 from .datasets import chunk_seed, simulate_records
-from .metrics import score_records
+from .metrics import score_record
+from .p2_models import Models as _Models
 
 __all__ = ["COLUMNS", "evaluate", "mismatched_vehicle", "wheelbase_lag"]
 
 COLUMNS = [
     "protocol",
     "method",
+    "car",
     "sensors",
     "lag_s",
     "road_class",
     "speed_kmh",
     "noise",
     "R_band",
+    "R_band_std",
     "R_full",
     "nrmse_band",
     "R_causal_band",
@@ -64,6 +66,7 @@ COLUMNS = [
     "efficiency",
 ]
 SENSOR_SETS = (("heave_acc", "pitch_acc"), ("heave_acc", "roll_acc", "pitch_acc"))
+CARS = ("linear", "nonlinear")
 DT = 0.01
 
 
@@ -86,7 +89,7 @@ def wheelbase_lag(speed_kmh: float) -> float:
     return round(FullCarParams().wheelbase / (speed_kmh / 3.6), 2)
 
 
-def _records(sensors, cls, speed, noise, n, duration, seed, tag, vehicle=None):
+def _records(sensors, cls, speed, noise, n, duration, seed, tag, vehicle: Any = None):
     rng = np.random.default_rng(chunk_seed(seed, "test", tag))
     rec = simulate_records(
         rng,
@@ -103,119 +106,18 @@ def _records(sensors, cls, speed, noise, n, duration, seed, tag, vehicle=None):
 
 
 def _score(preds: Any, ys: np.ndarray, speed_kmh: float, causal: bool) -> dict[str, float]:
-    return score_records(preds, ys, dt=DT, speed=speed_kmh / 3.6, causal=causal)
-
-
-class _Models:
-    """Trains (or loads) each model once and caches it."""
-
-    def __init__(self, quick: bool, seed: int, progress: bool) -> None:
-        self.quick, self.seed, self.progress = quick, seed, progress
-        self.cache: dict[Any, Any] = {}
-
-    def wiener(self, sensors, lag, vehicle=None, tag="nominal") -> WienerEstimator:
-        key = ("wiener", sensors, lag, tag)
-        if key not in self.cache:
-            shipped = vehicle is None and any(
-                tuple(e["sensors"]) == sensors and abs(e["lag_s"] - lag) < 1e-9 for e in default_entries()
-            )
-            if shipped:
-                est = default_estimator(sensors, lag)
-            else:
-                cfg = TrainConfig(
-                    sensors=sensors,
-                    lag_s=lag,
-                    hours=0.05 if self.quick else 1.0,
-                    record_s=30.0 if self.quick else 60.0,
-                    seed=self.seed,
-                )
-                if vehicle is not None:
-                    cfg = dataclasses.replace(cfg, extra={"vehicle": tag})
-                est = _train_on(cfg, vehicle)
-            self.cache[key] = est
-        return self.cache[key]
-
-    def causal_bound(self, sensors, lag, speed, noise) -> WienerEstimator:
-        key = ("cb", sensors, lag, speed, noise)
-        if key not in self.cache:
-            cfg = TrainConfig(
-                sensors=sensors,
-                lag_s=lag,
-                hours=0.05 if self.quick else 0.5,
-                record_s=30.0 if self.quick else 60.0,
-                seed=self.seed + 7,
-                road_classes=("C",),
-                speeds_kmh=(speed, speed),
-                noises=(noise,),
-                window_s=12.0,
-            )
-            self.cache[key] = _train_on(cfg)
-        return self.cache[key]
-
-    def offline(self, sensors) -> WienerEstimator:
-        key = ("off", sensors)
-        if key not in self.cache:
-            cfg = TrainConfig(sensors=sensors, lag_s=2.0, hours=0.1 if self.quick else 0.5, seed=self.seed)
-            self.cache[key] = _train_on(cfg, weighting="band_zero_phase")
-        return self.cache[key]
-
-    def neural(self, kind, sensors, lag):
-        key = (kind, sensors, lag)
-        if key not in self.cache:
-            self.cache[key] = _train_baseline(kind, sensors, lag, self.quick, self.seed)
-        return self.cache[key]
-
-
-def _train_on(
-    cfg: TrainConfig, vehicle: FullCarParams | None = None, weighting: str = "band"
-) -> WienerEstimator:
-    """Fit a WienerEstimator on ``cfg``'s training chunks (optionally simulated with another vehicle)."""
-    if vehicle is None and weighting == "band":
-        est, _ = train_estimator(cfg, None, progress=False)
-        return est
-    est = cfg.estimator().set_params(weighting=weighting)
-    stats = est.new_stats()
-    for i in range(cfg.n_chunks):
-        n = min(cfg.chunk, cfg.n_records - i * cfg.chunk)
-        u, y, v, _ = chunk_records(cfg, i, n, vehicle=vehicle)
-        est.accumulate(stats, u, y, speed=v)
-    return est.fit_stats(stats)
-
-
-def _train_baseline(kind: str, sensors, lag: float, quick: bool, seed: int):
-    """The paper's NARX (closed loop), BP and ARX trained on mixed driving (A–E, 30–100 km/h, 5 % noise)."""
-    cfg = TrainConfig(
-        sensors=sensors,
-        lag_s=lag,
-        hours=0.03 if quick else 0.25,
-        seed=seed + 11,
-        noises=(0.05,),
-        record_s=30.0,
-    )
-    us, ys = [], []
-    for i in range(cfg.n_chunks):
-        u, y, _, _ = chunk_records(cfg, i, min(cfg.chunk, cfg.n_records - i * cfg.chunk))
-        us += list(u)
-        ys += list(y)
-    common = {"sensors": tuple(sensors), "dt": DT, "lag_s": lag}
-    if kind == "narx":
-        est = NARXEstimator(
-            training="closed_loop",
-            trainer="adam",
-            epochs=5 if quick else 60,
-            batch_size=8,
-            learning_rate=3e-3,
-            tbptt_steps=500,
-            **common,
-        )
-    elif kind == "bp":
-        est = BPEstimator(trainer="adam", epochs=5 if quick else 30, **common)
-    elif kind == "arx":
-        est = ARXEstimator(training="closed_loop", ridge=1e-6, **common)
-    else:
-        raise ValueError(f"unknown baseline {kind!r}; valid: narx, bp, arx")
-    with torch_single_thread():
-        return est.fit(us, ys)
+    """Mean scores over the records and the records' spread of the band R (sample std; seed spread)."""
+    rows = [
+        score_record(e, r, dt=DT, speed=speed_kmh / 3.6, causal=causal)
+        for e, r in zip(preds, ys, strict=True)
+    ]
+    rb = np.array([r["r_band"] for r in rows])
+    return {
+        "R_band": float(rb.mean()),
+        "R_band_std": float(rb.std(ddof=1)) if len(rb) > 1 else math.nan,
+        "R_full": float(np.mean([r["r_full"] for r in rows])),
+        "nrmse_band": float(np.mean([r["nrmse_band"] for r in rows])),
+    }
 
 
 def _bounds(sensors, cls, speed, noise, vehicle=None) -> tuple[float, float]:
@@ -235,11 +137,13 @@ class Grid:
     duration_s: float
     baselines: tuple[str, ...]
     mismatch_factors: tuple[float, ...]
+    cars: tuple[str, ...] = CARS
 
-    def conditions(self) -> list[tuple[tuple[str, ...], str, float, float]]:
-        """(sensors, class, speed [km/h], noise) of every P2/P3 condition, in a fixed order."""
+    def conditions(self) -> list[tuple[tuple[str, ...], str, float, float, str]]:
+        """(sensors, class, speed [km/h], noise, car) of every P2/P3 condition, in a fixed order."""
         return [
-            (s, c, v, nz)
+            (s, c, v, nz, car)
+            for car in self.cars
             for s in self.sensor_sets
             for c in self.classes
             for v in self.speeds
@@ -252,10 +156,14 @@ def grid(
     classes: tuple[str, ...] | None = None,
     speeds: tuple[float, ...] | None = None,
     noises: tuple[float, ...] | None = None,
+    cars: tuple[str, ...] | None = None,
 ) -> Grid:
     """The evaluation grid: ``quick`` (CI) is both sensor sets at class B, 60 km/h, 5 % noise, short records,
-    small training sets; the full grid is classes A–E, 30 / 60 / 100 km/h, noise 0 and 5 %. ``classes``,
-    ``speeds`` [km/h] and ``noises`` restrict it."""
+    small training sets; the full grid is classes A–E, 30 / 60 / 100 km/h, noise 0 and 5 %; both on the linear and
+    the nonlinear car. ``classes``, ``speeds`` [km/h], ``noises`` and ``cars`` restrict it."""
+    bad = sorted(set(cars or ()) - set(CARS))
+    if bad:
+        raise ValueError(f"unknown cars {bad}; choose from {list(CARS)}")
     if quick:
         base = Grid(SENSOR_SETS, ("B",), (60.0,), (0.05,), 2, 30.0, ("narx",), (1.2,))
     else:
@@ -270,7 +178,11 @@ def grid(
             (1.2, 1 / 1.2),
         )
     return dataclasses.replace(
-        base, classes=classes or base.classes, speeds=speeds or base.speeds, noises=noises or base.noises
+        base,
+        classes=classes or base.classes,
+        speeds=speeds or base.speeds,
+        noises=noises or base.noises,
+        cars=cars or base.cars,
     )
 
 
@@ -279,13 +191,23 @@ def _row(protocol: str, method: str, base: dict[str, Any], lag: float, sc: dict[
 
 
 def _p2_rows(models: _Models, g: Grid, cond: tuple, u: np.ndarray, y: np.ndarray, b1: float) -> list[dict]:
-    """P2 rows of one condition: every method at lags 0, wheelbase / speed and 0.5 s."""
-    sensors, cls, speed, noise = cond
-    base = {"sensors": ",".join(sensors), "road_class": cls, "speed_kmh": speed, "noise": noise}
+    """P2 rows of one condition: every method at lags 0, wheelbase / speed and 0.5 s. The reference (column
+    ``R_causal_band``, denominator of ``efficiency``) is the causal bound on the linear car and the linear filter
+    retrained on exactly this condition on the nonlinear car (``linear_retrained``: no analytic bound there)."""
+    sensors, cls, speed, noise, car = cond
+    base = {"car": car, "sensors": ",".join(sensors), "road_class": cls, "speed_kmh": speed, "noise": noise}
     rows = []
     for lag in sorted({0.0, wheelbase_lag(speed), 0.5}):
-        cb = _score(models.causal_bound(sensors, lag, speed, noise).predict_batch(u), y, speed, True)
-        ests: dict[str, Any] = {"wiener": models.wiener(sensors, lag).predict_batch(u), "causal_bound": None}
+        if car == "linear":
+            ref_name, ref = "causal_bound", models.causal_bound(sensors, lag, speed, noise)
+        else:
+            ref_name, ref = "linear_retrained", models.retrained(sensors, lag, cls, speed, noise)
+        cb = _score(ref.predict_batch(u), y, speed, True)
+        ests: dict[str, Any] = {"wiener": models.wiener(sensors, lag).predict_batch(u), ref_name: None}
+        for kind in ("bank", "neural"):
+            est = models.learned(kind, sensors, lag)
+            if est is not None:
+                ests[kind] = est.predict_batch(u)
         k = KalmanRoadEstimator(sensors, speed_kmh=speed, road_class=cls, noise=noise, lag_s=lag).fit()
         ests["kalman"] = [k.predict(r) for r in u]
         run_baselines = (
@@ -312,8 +234,8 @@ def _p2_rows(models: _Models, g: Grid, cond: tuple, u: np.ndarray, y: np.ndarray
 
 def _p3_rows(models: _Models, cond: tuple, u: np.ndarray, y: np.ndarray, b2: float) -> list[dict]:
     """P3 (offline, zero-phase band) rows of one condition."""
-    sensors, cls, speed, noise = cond
-    base = {"sensors": ",".join(sensors), "road_class": cls, "speed_kmh": speed, "noise": noise}
+    sensors, cls, speed, noise, car = cond
+    base = {"car": car, "sensors": ",".join(sensors), "road_class": cls, "speed_kmh": speed, "noise": noise}
     ks = KalmanRoadEstimator(sensors, speed_kmh=speed, road_class=cls, noise=noise, smoother=True).fit()
     off = {
         "wiener_offline": models.offline(sensors).predict_batch(u),
@@ -338,9 +260,13 @@ def _p3_rows(models: _Models, cond: tuple, u: np.ndarray, y: np.ndarray, b2: flo
 
 
 def condition_rows(models: _Models, g: Grid, cond: tuple, seed: int, tag: int) -> list[dict[str, Any]]:
-    """P2 and P3 rows of one condition on its own held-out records (test stream ``tag`` of ``seed``)."""
-    sensors, cls, speed, noise = cond
-    u, y = _records(sensors, cls, speed, noise, g.n_records, g.duration_s, seed, tag)
+    """P2 and P3 rows of one condition on its own held-out records (test stream ``tag`` of ``seed``); the
+    nonlinear car has P2 rows only (no analytic bound, no offline rows)."""
+    sensors, cls, speed, noise, car = cond
+    vehicle = "nonlinear" if car == "nonlinear" else None
+    u, y = _records(sensors, cls, speed, noise, g.n_records, g.duration_s, seed, tag, vehicle=vehicle)
+    if car != "linear":
+        return _p2_rows(models, g, cond, u, y, math.nan)
     b1, b2 = _bounds(sensors, cls, speed, noise)
     return _p2_rows(models, g, cond, u, y, b1) + _p3_rows(models, cond, u, y, b2)
 
@@ -348,7 +274,7 @@ def condition_rows(models: _Models, g: Grid, cond: tuple, seed: int, tag: int) -
 def mismatch_rows(models: _Models, g: Grid, seed: int, tag0: int) -> list[dict[str, Any]]:
     """Vehicle-parameter mismatch (true car ±20 % off nominal), 60 km/h, class B, 5 % noise."""
     rows, tag = [], tag0
-    base = {"road_class": "B", "speed_kmh": 60.0, "noise": 0.05}
+    base = {"car": "linear", "road_class": "B", "speed_kmh": 60.0, "noise": 0.05}
     for factor in g.mismatch_factors:
         veh = mismatched_vehicle(factor)
         vtag = f"x{factor:.3f}"
@@ -392,14 +318,16 @@ def evaluate(
     classes: tuple[str, ...] | None = None,
     speeds: tuple[float, ...] | None = None,
     noises: tuple[float, ...] | None = None,
+    cars: tuple[str, ...] | None = None,
 ) -> list[dict[str, Any]]:
-    """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises)``."""
-    g = grid(quick, classes, speeds, noises)
+    """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises, cars)``."""
+    g = grid(quick, classes, speeds, noises, cars)
     models = _Models(quick, seed, progress)
     rows: list[dict[str, Any]] = []
     conds = g.conditions()
     with torch_single_thread():
         for tag, cond in enumerate(tqdm(conds, desc="evaluate", disable=not progress), start=1):
             rows += condition_rows(models, g, cond, seed, tag)
-        rows += mismatch_rows(models, g, seed, len(conds))
+        if "linear" in g.cars:
+            rows += mismatch_rows(models, g, seed, len(conds))
     return rows
