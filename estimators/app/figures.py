@@ -210,11 +210,18 @@ def estimate_figure(
 def evaluate_figures(
     rows: list[dict[str, Any]], out: str | Path, batch: OutputBatch | None = None
 ) -> list[Path]:
-    """R against lag and against speed (class B, 5 % noise), with both bounds; PNGs in ``out``."""
+    """R against lag and against speed (linear car, class B, 5 % noise), with both bounds; PNGs in ``out``."""
     plt = _plt()
     out = Path(out)
     paths = []
-    p2 = [r for r in rows if r["protocol"] == "P2" and r["noise"] == 0.05 and r["road_class"] in ("B",)]
+    p2 = [
+        r
+        for r in rows
+        if r["protocol"] == "P2"
+        and r["noise"] == 0.05
+        and r["road_class"] in ("B",)
+        and r.get("car", "linear") == "linear"
+    ]
     for sensors in sorted({r["sensors"] for r in p2}):
         sub = [r for r in p2 if r["sensors"] == sensors]
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))

@@ -90,7 +90,7 @@ class NeuralResidualEstimator(RoadEstimator):
     epochs, batch_size : int
         Adam passes over the records and records per step.
     learning_rate : float
-        Adam step size.
+        Adam step size at the first epoch (cosine decay to zero over ``epochs``).
     random_state : int
         Seed of the initial weights and the record order.
     dt : float
@@ -244,6 +244,10 @@ class NeuralResidualEstimator(RoadEstimator):
                 order = rng.permutation(len(us))  # drawn every epoch so a resumed run sees the same order
                 if epoch < start:
                     continue
+                for group in opt.param_groups:  # cosine decay, a function of the epoch (resumable)
+                    group["lr"] = (
+                        float(self.learning_rate) * 0.5 * (1.0 + np.cos(np.pi * epoch / int(self.epochs)))
+                    )
                 losses = []
                 for b in range(0, len(order), int(self.batch_size)):
                     idx = torch.as_tensor(order[b : b + int(self.batch_size)])

@@ -14,6 +14,8 @@ def test_evaluate_quick(tmp_path):
     keys = {
         "protocol",
         "method",
+        "car",
+        "R_band_std",
         "sensors",
         "lag_s",
         "road_class",
@@ -29,4 +31,10 @@ def test_evaluate_quick(tmp_path):
     assert {"wiener", "causal_bound", "kalman", "narx", "kalman_rts"} <= methods
     assert {r["protocol"] for r in rows} >= {"P2", "P3"}
     assert any(r["protocol"].startswith("P2-mismatch") for r in rows)
+    # both cars; the nonlinear car's reference is the retrained linear filter, no analytic bound
+    assert {r["car"] for r in rows} == {"linear", "nonlinear"}
+    nl = [r for r in rows if r["car"] == "nonlinear"]
+    assert {"wiener", "linear_retrained", "bank", "neural", "kalman", "narx"} <= {r["method"] for r in nl}
+    assert all(r["protocol"] == "P2" and r["R_bound_band"] != r["R_bound_band"] for r in nl)  # NaN bound
+    assert {"bank", "neural"} <= methods
     assert list((tmp_path / "fig").glob("*.png"))
