@@ -1,7 +1,8 @@
 """Estimator benchmarks: the P1 Levenberg–Marquardt fit, P2 training on one hour of driving, batched inference.
 
 Run: ``python benchmarks/bench_estimators.py`` or ``road-env bench``. Targets (2-core reference machine): P2 training
-on one hour of simulated driving < 120 s (simulation included); batched inference >= 1 M samples/s.
+on one hour of simulated driving < 120 s (simulation included); batched inference >= 1 M samples/s (the linear
+default and the neural estimator).
 """
 
 from __future__ import annotations
@@ -38,8 +39,21 @@ def bench_inference(n_records: int = 64, duration_s: float = 60.0) -> float:
     """Samples per second of the shipped default's batched ``predict_batch`` ((n_records, T, 2) inputs)."""
     from estimators import default_estimator
 
-    est = default_estimator(("heave_acc", "pitch_acc"), lag_s=0.5)
+    est = default_estimator(("heave_acc", "pitch_acc"), lag_s=0.5, kind="wiener")
     u = np.random.default_rng(0).normal(size=(n_records, round(duration_s / 0.01), 2))
+    est.predict_batch(u[:2])
+    t0 = time.perf_counter()
+    est.predict_batch(u)
+    return u.shape[0] * u.shape[1] / (time.perf_counter() - t0)
+
+
+def bench_neural_inference(n_records: int = 64, duration_s: float = 60.0) -> float:
+    """Samples per second of the shipped neural estimator's batched ``predict_batch`` (3 accelerations, lag 0;
+    linear FIR + causal TCN residual, float64)."""
+    from estimators import default_estimator
+
+    est = default_estimator(("heave_acc", "roll_acc", "pitch_acc"), lag_s=0.0, kind="neural")
+    u = np.random.default_rng(0).normal(size=(n_records, round(duration_s / 0.01), 3))
     est.predict_batch(u[:2])
     t0 = time.perf_counter()
     est.predict_batch(u)
@@ -54,6 +68,7 @@ def run(quick: bool = False) -> dict[str, float]:
             "lm_p1_fit_s": bench_lm_p1(),
             "train_1h_s": bench_train_1h(0.25 if quick else 1.0),
             "inference_samples_per_s": bench_inference(16 if quick else 64),
+            "neural_inference_samples_per_s": bench_neural_inference(16 if quick else 64),
         }
     finally:
         torch.set_num_threads(prev)

@@ -6,7 +6,9 @@
 * ``wrapper_true_us_single``: the same for ``TrueRoadObservation``; ``*_core_us_single``: the wrapper's own
   work per step timed alone (no env step; far less noisy on a loaded machine).
 * ``wrapper_estimate_us_per_env_batched``: the batched wrapper on the native vector env at ``num_envs``,
-  extra time per sub-environment step. Target <= 1 µs. Also the Kalman-filter estimator (``*_kalman_*``).
+  extra time per sub-environment step. Target <= 1 µs. Also the Kalman-filter estimator (``*_kalman_*``) and
+  the shipped neural estimator (``*_neural_*``: linear FIR + causal TCN residual, 3 accelerations, lag 0;
+  targets <= 50 µs single, <= 5 µs per env batched).
 
 Run: ``python benchmarks/bench_wrappers.py`` (``--quick`` for a short run).
 """
@@ -67,6 +69,7 @@ def run(quick: bool = False) -> dict[str, float]:
 
 def _run(quick: bool) -> dict[str, float]:
     from estimators import KalmanRoadEstimator
+    from estimators.defaults import default_estimator, select_default
     from estimators.streaming import (
         RoadEstimateObservation,
         RoadEstimateVectorObservation,
@@ -82,20 +85,24 @@ def _run(quick: bool) -> dict[str, float]:
     bare = gym.make(ENV_ID, **kw)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        est = RoadEstimateObservation(gym.make(ENV_ID, **kw), preview_s="wheelbase")
+        lin = select_default(SENSORS, lag="shortest", kind="wiener")
+        neu = default_estimator(("heave_acc", "roll_acc", "pitch_acc"), 0.0, kind="neural")
+        est = RoadEstimateObservation(gym.make(ENV_ID, **kw), lin, preview_s="wheelbase")
+        neu_w = RoadEstimateObservation(gym.make(ENV_ID, **kw), neu, preview_s="wheelbase")
         true = TrueRoadObservation(gym.make(ENV_ID, **kw), preview_s="wheelbase")
         kal = KalmanRoadEstimator(("heave_acc", "pitch_acc"), road_class="C").fit()
         kal_w = RoadEstimateObservation(gym.make(ENV_ID, **kw), kal, preview_s="wheelbase")
-    times: dict[str, list[float]] = {"bare": [], "est": [], "true": [], "kal": []}
+    times: dict[str, list[float]] = {"bare": [], "est": [], "true": [], "kal": [], "neu": []}
     for _ in range(repeat):
         times["bare"].append(_single_time(bare, acts))
         times["est"].append(_single_time(est, acts))
         times["true"].append(_single_time(true, acts))
         times["kal"].append(_single_time(kal_w, acts))
+        times["neu"].append(_single_time(neu_w, acts))
     best = {k: min(v) for k, v in times.items()}
     core = {
         k: min(_core_us(w, n_steps) for _ in range(repeat))
-        for k, w in (("est", est), ("true", true), ("kal", kal_w))
+        for k, w in (("est", est), ("true", true), ("kal", kal_w), ("neu", neu_w))
     }
     out = {
         "env_step_us_single": 1e6 * best["bare"],
@@ -105,6 +112,8 @@ def _run(quick: bool) -> dict[str, float]:
         "wrapper_estimate_core_us_single": core["est"],
         "wrapper_true_core_us_single": core["true"],
         "wrapper_kalman_core_us_single": core["kal"],
+        "wrapper_neural_us_single": 1e6 * (best["neu"] - best["bare"]),
+        "wrapper_neural_core_us_single": core["neu"],
     }
     vsteps = 50 if quick else 200
     va = rng.uniform(-1, 1, (num_envs, 4)).astype(np.float32)
@@ -113,6 +122,12 @@ def _run(quick: bool) -> dict[str, float]:
         warnings.simplefilter("ignore")
         vest = RoadEstimateVectorObservation(
             gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw),
+            lin,
+            preview_s="wheelbase",
+        )
+        vneu = RoadEstimateVectorObservation(
+            gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw),
+            neu,
             preview_s="wheelbase",
         )
         vkal = RoadEstimateVectorObservation(
@@ -120,11 +135,12 @@ def _run(quick: bool) -> dict[str, float]:
             kal,
             preview_s="wheelbase",
         )
-    vt: dict[str, list[float]] = {"bare": [], "est": [], "kal": []}
+    vt: dict[str, list[float]] = {"bare": [], "est": [], "kal": [], "neu": []}
     for _ in range(repeat):
         vt["bare"].append(_vec_time(vbare, va, vsteps))
         vt["est"].append(_vec_time(vest, va, vsteps))
         vt["kal"].append(_vec_time(vkal, va, vsteps))
+        vt["neu"].append(_vec_time(vneu, va, vsteps))
     vb = {k: min(v) for k, v in vt.items()}
     out.update(
         {
@@ -132,6 +148,7 @@ def _run(quick: bool) -> dict[str, float]:
             "vec_env_step_us_per_env": 1e6 * vb["bare"],
             "wrapper_estimate_us_per_env_batched": 1e6 * (vb["est"] - vb["bare"]),
             "wrapper_kalman_us_per_env_batched": 1e6 * (vb["kal"] - vb["bare"]),
+            "wrapper_neural_us_per_env_batched": 1e6 * (vb["neu"] - vb["bare"]),
         }
     )
     return out

@@ -11,7 +11,9 @@ correction scaled by the running RMS ``s_w[k]`` of the linear estimate::
 The features ``f`` are scale-free: each acceleration channel and ``w`` divided by its own running RMS
 (exponential average of the square over ``rms_tau_s``, started at the record's first sample), the log of those
 running RMS values (centred on the training data: they tell the network the road's amplitude, which is what
-makes a bump stop or a lifting wheel act), and the normalised speed where a ``"speed"`` column exists. The last
+makes a bump stop or a lifting wheel act), the running skewness and excess kurtosis of each acceleration (over
+``5 · rms_tau_s``: both are zero for a linear car on a Gaussian road, so they tell the network whether the car
+it is on behaves nonlinearly — the asymmetric damper skews the body acceleration, the stops make it peaky), and the normalised speed where a ``"speed"`` column exists. The last
 layer starts at zero, so before training the estimator *is* the linear filter — on the linear car, where the
 linear filter is optimal, the residual has nothing to learn. It is trained with Adam on exactly the scored
 quantity: the error after the causal 30 m high-pass of :mod:`estimators.band`, per record normalised by the
@@ -35,11 +37,12 @@ from estimators.band import highpass_time
 from .base import RoadEstimator, check_sensors, torch_single_thread
 from .records import restore_form
 from .wiener import SPEED_CENTER, SPEED_HALF_RANGE, WienerEstimator
-from .wiener_bank import running_rms
+from .wiener_bank import running_mean, running_rms
 
 __all__ = ["NeuralResidualEstimator", "ResidualTCN"]
 
 _CLIP = 8.0  # normalised features are clipped to ±_CLIP
+SHAPE_TAU_FACTOR = 5.0  # the skewness / kurtosis averages run over SHAPE_TAU_FACTOR · rms_tau_s
 
 
 class ResidualTCN(nn.Module):
@@ -176,7 +179,7 @@ class NeuralResidualEstimator(RoadEstimator):
         return list(self.sensors).index("speed") if "speed" in self.sensors else None
 
     def _n_features(self) -> int:
-        return 2 * (len(self._acc_cols) + 1) + (self._speed_col is not None)
+        return 2 * (len(self._acc_cols) + 1) + 2 * len(self._acc_cols) + (self._speed_col is not None)
 
     def _new_net(self) -> ResidualTCN:
         torch.manual_seed(int(self.random_state))
@@ -196,7 +199,15 @@ class NeuralResidualEstimator(RoadEstimator):
         logs = np.log(rms)
         center = getattr(self, "log_center_", None)
         c = np.zeros(sig.shape[1]) if center is None else center
-        parts = [np.clip(sig / rms, -_CLIP, _CLIP), np.clip(logs - c[None, :, None], -_CLIP, _CLIP)]
+        z = np.clip(sig / rms, -_CLIP, _CLIP)
+        parts = [z, np.clip(logs - c[None, :, None], -_CLIP, _CLIP)]
+        # running skewness and excess kurtosis of the accelerations: zero for the linear car on a Gaussian road
+        b = float(np.exp(-float(self.dt) / (SHAPE_TAU_FACTOR * float(self.rms_tau_s))))
+        za = z[:, :-1]
+        parts += [
+            np.clip(running_mean(za**3, b), -_CLIP, _CLIP),
+            np.clip(running_mean(za**4, b) - 3.0, -_CLIP, _CLIP),
+        ]
         if self._speed_col is not None:
             parts.append((u[:, None, :, self._speed_col] - SPEED_CENTER) / SPEED_HALF_RANGE)
         return np.concatenate(parts, axis=1), rms[:, -1], logs

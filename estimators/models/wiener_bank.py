@@ -21,18 +21,23 @@ from .base import RoadEstimator, check_sensors
 from .records import restore_form
 from .wiener import WienerEstimator
 
-__all__ = ["WienerBankEstimator", "running_rms"]
+__all__ = ["WienerBankEstimator", "blend_weights", "running_mean", "running_rms"]
 
 _EPS = 1e-9
 
 
-def running_rms(x: np.ndarray, a: float) -> np.ndarray:
-    """Causal running RMS along the last axis: the bias-corrected exponential mean of ``x²`` (factor ``a``),
-    started at the first sample, plus a 1e-9 floor."""
+def running_mean(x: np.ndarray, a: float) -> np.ndarray:
+    """Causal running mean along the last axis: the bias-corrected exponential mean (factor ``a``), started at
+    the first sample."""
     import scipy.signal
 
-    m = scipy.signal.lfilter([1.0 - a], [1.0, -a], x * x, axis=-1)
-    return np.sqrt(m / (1.0 - a ** np.arange(1, x.shape[-1] + 1))) + _EPS
+    m = scipy.signal.lfilter([1.0 - a], [1.0, -a], x, axis=-1)
+    return m / (1.0 - a ** np.arange(1, x.shape[-1] + 1))
+
+
+def running_rms(x: np.ndarray, a: float) -> np.ndarray:
+    """Causal running RMS along the last axis: :func:`running_mean` of ``x²``, plus a 1e-9 floor."""
+    return np.sqrt(running_mean(x * x, a)) + _EPS
 
 
 def blend_weights(log_rms: np.ndarray, centers: np.ndarray) -> np.ndarray:

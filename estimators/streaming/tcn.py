@@ -22,7 +22,7 @@ class ResidualStepper:
     environments; ``step(u_k)`` returns the estimate of the road ``lag_steps`` samples before ``u_k``."""
 
     def __init__(self, est: Any, n_envs: int = 1) -> None:
-        from estimators.models.neural_residual import _CLIP
+        from estimators.models.neural_residual import _CLIP, SHAPE_TAU_FACTOR
         from estimators.models.wiener import SPEED_CENTER, SPEED_HALF_RANGE
         from estimators.models.wiener_bank import _EPS
 
@@ -35,6 +35,7 @@ class ResidualStepper:
         self._speed = est._speed_col
         self._s0, self._s1 = SPEED_CENTER, SPEED_HALF_RANGE
         self._a = float(np.exp(-float(est.dt) / float(est.rms_tau_s)))
+        self._b = float(np.exp(-float(est.dt) / (SHAPE_TAU_FACTOR * float(est.rms_tau_s))))
         self._center = np.asarray(est.log_center_, float)
         sd = {k: v.detach().numpy().astype(np.float64) for k, v in est.net_.state_dict().items()}
         self._wi, self._bi = sd["inp.weight"][:, :, 0], sd["inp.bias"]
@@ -51,6 +52,8 @@ class ResidualStepper:
         self._pos = [0] * len(self._layers)
         n_sig = len(self._acc) + 1
         self._m = np.zeros((self.n_envs, n_sig))
+        self._m3 = np.zeros((self.n_envs, n_sig - 1))
+        self._m4 = np.zeros((self.n_envs, n_sig - 1))
         self._count = np.zeros(self.n_envs)
         self._last = np.full(self.n_envs, np.nan)
 
@@ -60,6 +63,8 @@ class ResidualStepper:
         for b in self._bufs:
             b[i] = 0.0
         self._m[i] = 0.0
+        self._m3[i] = 0.0
+        self._m4[i] = 0.0
         self._count[i] = 0.0
 
     def step(self, u_k: np.ndarray) -> np.ndarray:
@@ -89,9 +94,17 @@ class ResidualStepper:
         c = self._count[rows] + 1.0
         self._m[rows], self._count[rows] = m, c
         rms = np.sqrt(m / (1.0 - a ** c[:, None])) + self._eps
+        z = np.clip(sig / rms, -self._clip, self._clip)
+        za, b = z[:, :-1], self._b
+        m3 = (1.0 - b) * za**3 + b * self._m3[rows]
+        m4 = (1.0 - b) * za**4 + b * self._m4[rows]
+        self._m3[rows], self._m4[rows] = m3, m4
+        corr = 1.0 - b ** c[:, None]
         feats = [
-            np.clip(sig / rms, -self._clip, self._clip),
+            z,
             np.clip(np.log(rms) - self._center, -self._clip, self._clip),
+            np.clip(m3 / corr, -self._clip, self._clip),
+            np.clip(m4 / corr - 3.0, -self._clip, self._clip),
         ]
         if self._speed is not None:
             feats.append(((u[:, self._speed] - self._s0) / self._s1)[:, None])

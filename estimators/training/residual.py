@@ -165,7 +165,7 @@ def base_filter(sensors: tuple[str, ...], lag_s: float, seed: int = 0) -> Wiener
     from estimators.defaults import default_entries, default_estimator
 
     if any(tuple(e["sensors"]) == sensors and abs(e["lag_s"] - lag_s) < 1e-9 for e in default_entries()):
-        est = default_estimator(sensors, lag_s)
+        est = default_estimator(sensors, lag_s, kind="wiener")
         if isinstance(est, WienerEstimator):
             return est
     est, _ = train_estimator(TrainConfig(sensors=sensors, lag_s=lag_s, seed=seed), None, progress=False)
