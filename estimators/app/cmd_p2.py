@@ -90,6 +90,12 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         default=1.0,
         help="neural/bank: hours of the nonlinear car (--hours is then the linear car's; default 1)",
     )
+    p.add_argument(
+        "--bank-out",
+        metavar="PATH",
+        type=output_file((".pt",)),
+        help="--kind neural: also fit the RMS-scheduled bank on the same records and write it here",
+    )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint OUT.ckpt")
     p.add_argument("--quick", action="store_true", help="6 minutes of driving (smoke test)")
     p.add_argument(
@@ -143,10 +149,13 @@ def _run_train(args: argparse.Namespace) -> int:
 
 def _run_train_learned(args: argparse.Namespace) -> int:
     """``--kind neural`` / ``--kind bank``: trained on both cars (:mod:`estimators.training.residual`)."""
-    from estimators.evaluation.selection import held_out_mix
     from estimators.training.residual import ResidualTrainConfig, train_bank, train_neural
 
-    check_distinct_outputs({"--out": args.out, "--json": args.json, "--register": args.register})
+    check_distinct_outputs(
+        {"--out": args.out, "--json": args.json, "--register": args.register, "--bank-out": args.bank_out}
+    )
+    if args.bank_out is not None and args.kind != "neural":
+        raise ValueError(f"--bank-out goes with --kind neural, not --kind {args.kind}")
     if args.kind == "bank" and args.resume:
         raise ValueError("--resume: the bank is one least-squares pass and has no checkpoint; drop --resume")
     cfg = ResidualTrainConfig(
@@ -161,21 +170,39 @@ def _run_train_learned(args: argparse.Namespace) -> int:
         **({"epochs": args.epochs} if args.epochs else {}),
         **({"record_s": 30.0, "chunk": 3} if args.quick else {}),
     )
+    from estimators.training.residual import base_filter, training_data
+
+    t0 = time.perf_counter()
+    data = training_data(cfg, base_filter(cfg.sensors, cfg.lag_s, cfg.seed).sensors)
+    t_sim = time.perf_counter() - t0  # the records are simulated once, shared by --bank-out
     if args.kind == "neural":
-        est, info = train_neural(cfg, args.out, resume=args.resume)
+        est, info = train_neural(cfg, args.out, resume=args.resume, data=data)
     else:
-        est, info = train_bank(cfg, args.out)
+        est, info = train_bank(cfg, args.out, data=data)
+    outs = [(args.kind, est, info, args.out)]
+    if args.bank_out is not None:
+        bank, binfo = train_bank(cfg, args.bank_out, data=data)
+        outs.append(("bank", bank, binfo, args.bank_out))
+    for kind, model, minfo, path in outs:
+        minfo["simulate_s"] = t_sim
+        minfo["train_s"] = minfo["train_s"] + t_sim  # what one model costs, simulation included
+        _report_learned(args, kind, model, cfg, minfo, path)
+    return 0
+
+
+def _report_learned(args: argparse.Namespace, kind: str, est, cfg, info: dict, path) -> None:
+    from estimators.evaluation.selection import held_out_mix
+
     scores = held_out_mix(est, seed=args.seed)
-    print(f"trained on {info['hours']:.2f} h (both cars) in {info['train_s']:.1f} s -> {args.out}")
+    print(f"{kind}: trained on {info['hours']:.2f} h (both cars) in {info['train_s']:.1f} s -> {path}")
     print(
         "held-out mix (test split, classes A-E, 60/100 km/h, 5 % noise, causal 30 m band): "
         + ", ".join(f"{k} {v:.3f}" for k, v in scores.items())
     )
-    if args.json:
+    if args.json and kind == args.kind:
         write_json_atomic(args.json, {"config": cfg.as_json(), "info": info, "held_out": scores})
     if args.register:
-        _register(args, est, cfg, info, scores, kind=args.kind, conditions=HELD_OUT_MIX)
-    return 0
+        _register(args, est, cfg, info, scores, kind=kind, conditions=HELD_OUT_MIX, out=path)
 
 
 HELD_OUT_MIX = (
@@ -191,6 +218,7 @@ def _register(
     scores: dict,
     kind: str = "wiener",
     conditions: str | None = None,
+    out: Path | None = None,
 ) -> None:
     import json
     import shlex
@@ -198,7 +226,7 @@ def _register(
 
     index = Path(args.register)
     data = json.loads(index.read_text()) if index.exists() else {"estimators": []}
-    rel = Path(args.out).resolve().relative_to(index.parent.resolve()).as_posix()
+    rel = Path(out or args.out).resolve().relative_to(index.parent.resolve()).as_posix()
     entry = {
         **({"kind": kind} if kind != "wiener" else {}),
         "file": rel,

@@ -1,7 +1,7 @@
 """Training at scale for the neural road estimator (:class:`~estimators.models.neural_residual.NeuralResidualEstimator`)
 and the gain-scheduled linear bank (:class:`~estimators.models.wiener_bank.WienerBankEstimator`).
 
-Data: ``hours_linear`` of the linear car and ``hours_nonlinear`` of the nonlinear car (``vehicle="nonlinear"``),
+Data: ``hours_linear`` of the linear car and ``hours_nonlinear`` of the nonlinear car (1 h each by default) (``vehicle="nonlinear"``),
 records of ``record_s`` seconds over classes A–E, speeds uniform in 30–100 km/h, sensor noise cycled over
 ``noises`` per chunk, and every chunk on its own car: masses, inertias, spring, damper and tyre rates each drawn
 uniformly within ±``param_spread`` of the paper's car (the nonlinear car's tables scale with its linear rates).
@@ -58,7 +58,7 @@ class ResidualTrainConfig:
 
     sensors: tuple[str, ...] = ("heave_acc", "pitch_acc")
     lag_s: float = 0.0
-    hours_linear: float = 0.5
+    hours_linear: float = 1.0
     hours_nonlinear: float = 1.0
     seed: int = 0
     road_classes: tuple[str, ...] = ("A", "B", "C", "D", "E")
@@ -67,7 +67,7 @@ class ResidualTrainConfig:
     param_spread: float = 0.2
     record_s: float = 60.0
     chunk: int = 6
-    epochs: int = 12
+    epochs: int = 20
     channels: int = 8
     n_layers: int = 7
     learning_rate: float = 3e-3
