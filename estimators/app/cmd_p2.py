@@ -265,6 +265,21 @@ def _configure_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speeds", type=csv_floats, help="restrict to these speeds [km/h], e.g. 60")
     p.add_argument("--noises", type=csv_floats, help="restrict to these noise levels, e.g. 0.05")
     p.add_argument("--cars", type=_cars, help="restrict to these cars: linear, nonlinear (default both)")
+    p.add_argument(
+        "--baselines",
+        type=_baselines,
+        help="the trained baselines to run: narx,bp,arx (default: narx in --quick, all three else) or none",
+    )
+
+
+def _baselines(text: str) -> tuple[str, ...]:
+    if text == "none":
+        return ()
+    names = csv_names(text)
+    bad = [n for n in names if n not in ("narx", "bp", "arx")]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown baseline {bad[0]!r}; choose from narx, bp, arx or none")
+    return names
 
 
 def _cars(text: str) -> tuple[str, ...]:
@@ -287,6 +302,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         speeds=args.speeds,
         noises=args.noises,
         cars=args.cars,
+        baselines=args.baselines,
     )
     print(
         "P2 (deployable, causal 30 m band: forward-only high-pass of estimate and reference) and P3 (offline, "

@@ -67,6 +67,7 @@ COLUMNS = [
 ]
 SENSOR_SETS = (("heave_acc", "pitch_acc"), ("heave_acc", "roll_acc", "pitch_acc"))
 CARS = ("linear", "nonlinear")
+BASELINES = ("narx", "bp", "arx")
 DT = 0.01
 
 
@@ -157,6 +158,7 @@ def grid(
     speeds: tuple[float, ...] | None = None,
     noises: tuple[float, ...] | None = None,
     cars: tuple[str, ...] | None = None,
+    baselines: tuple[str, ...] | None = None,
 ) -> Grid:
     """The evaluation grid: ``quick`` (CI) is both sensor sets at class B, 60 km/h, 5 % noise, short records,
     small training sets; the full grid is classes A–E, 30 / 60 / 100 km/h, noise 0 and 5 %; both on the linear and
@@ -164,6 +166,9 @@ def grid(
     bad = sorted(set(cars or ()) - set(CARS))
     if bad:
         raise ValueError(f"unknown cars {bad}; choose from {list(CARS)}")
+    bad = sorted(set(baselines or ()) - set(BASELINES))
+    if bad:
+        raise ValueError(f"unknown baselines {bad}; choose from {list(BASELINES)}")
     if quick:
         base = Grid(SENSOR_SETS, ("B",), (60.0,), (0.05,), 2, 30.0, ("narx",), (1.2,))
     else:
@@ -183,6 +188,7 @@ def grid(
         speeds=speeds or base.speeds,
         noises=noises or base.noises,
         cars=cars or base.cars,
+        baselines=base.baselines if baselines is None else tuple(baselines),
     )
 
 
@@ -319,9 +325,11 @@ def evaluate(
     speeds: tuple[float, ...] | None = None,
     noises: tuple[float, ...] | None = None,
     cars: tuple[str, ...] | None = None,
+    baselines: tuple[str, ...] | None = None,
 ) -> list[dict[str, Any]]:
-    """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises, cars)``."""
-    g = grid(quick, classes, speeds, noises, cars)
+    """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises, cars,
+    baselines)``."""
+    g = grid(quick, classes, speeds, noises, cars, baselines)
     models = _Models(quick, seed, progress)
     rows: list[dict[str, Any]] = []
     conds = g.conditions()
