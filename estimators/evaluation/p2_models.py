@@ -122,7 +122,12 @@ class Models:
             if _shipped(kind, sensors, lag):
                 est = default_estimator(sensors, lag, kind=kind)
             elif self.quick:
-                from estimators.training.residual import ResidualTrainConfig, train_bank, train_neural
+                from estimators.training.residual import (
+                    ResidualTrainConfig,
+                    train_bank,
+                    train_neural,
+                    training_data,
+                )
 
                 cfg = ResidualTrainConfig(
                     sensors=sensors,
@@ -134,8 +139,11 @@ class Models:
                     epochs=2,
                     seed=self.seed + 17,
                 )
+                dkey = ("learned-data", sensors)  # one small data set for every kind and lag
+                if dkey not in self.cache:
+                    self.cache[dkey] = training_data(cfg, sensors, progress=False)
                 train = train_neural if kind == "neural" else train_bank
-                est = train(cfg, progress=False)[0]
+                est = train(cfg, progress=False, data=self.cache[dkey])[0]
             self.cache[key] = est
         return self.cache[key]
 
