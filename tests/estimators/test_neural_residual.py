@@ -137,3 +137,25 @@ def test_resume_reproduces_uninterrupted_training(tmp_path):
     train_neural(other, tmp_path / "c.pt", progress=False, data=data, stop_after=1)
     with pytest.raises(ValueError, match="other settings"):
         train_neural(cfg, tmp_path / "c.pt", progress=False, data=data, resume=True)
+
+
+def test_defaults_follow_the_measured_kind(tmp_path, monkeypatch):
+    """select_default / default_estimator use the kind selection.json names where it is shipped, else the
+    linear filter; an explicit kind overrides it."""
+    import json
+
+    from estimators import defaults
+
+    sel = tmp_path / "selection.json"
+    monkeypatch.setattr(defaults, "SELECTION", sel)
+    assert defaults.best_kind() == "wiener"  # no measurement: the linear filter
+    three = ("heave_acc", "roll_acc", "pitch_acc")
+    assert isinstance(defaults.select_default(three, speed_scheduled=False), WienerEstimator)
+    sel.write_text(json.dumps({"best": "neural"}))
+    assert isinstance(defaults.select_default(three, lag="shortest"), NeuralResidualEstimator)
+    assert isinstance(defaults.default_estimator(three, 0.0), NeuralResidualEstimator)
+    assert isinstance(defaults.default_estimator(three, 0.0, kind="wiener"), WienerEstimator)
+    # a lag the neural kind does not ship falls back to the linear filter
+    assert isinstance(defaults.default_estimator(three, 0.13), WienerEstimator)
+    with pytest.raises(ValueError, match="no shipped bank estimator"):
+        defaults.default_estimator(three, 0.13, kind="bank")
