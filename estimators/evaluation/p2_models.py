@@ -18,6 +18,7 @@ from road_env.vehicle import FullCarParams
 __all__ = ["Models"]
 
 DT = 0.01
+ALL_BODY = ("heave_acc", "roll_acc", "pitch_acc")
 
 
 def _shipped(kind: str, sensors: tuple[str, ...], lag: float) -> bool:
@@ -72,20 +73,21 @@ class Models:
 
     def retrained(self, sensors, lag, cls, speed, noise) -> WienerEstimator:
         """The nonlinear car's reference: the linear filter retrained on that car at exactly this class, speed
-        and noise (train-split records; one simulation shared by the lags)."""
+        and noise (train-split records, 0.2 h; one simulation of all three body channels shared by the sensor
+        sets and lags — the noise is independent per channel, so a subset of the columns is a valid record)."""
         key = ("retrained", sensors, lag, cls, speed, noise)
         if key not in self.cache:
-            dkey = ("retrained-data", sensors, cls, speed, noise)
             cfg = TrainConfig(
-                sensors=sensors,
+                sensors=ALL_BODY,
                 lag_s=lag,
-                hours=0.05 if self.quick else 0.25,
+                hours=0.05 if self.quick else 0.2,
                 record_s=30.0 if self.quick else 60.0,
                 seed=self.seed + 13,
                 road_classes=(cls,),
                 speeds_kmh=(speed, speed),
                 noises=(noise,),
             )
+            dkey = ("retrained-data", cls, speed, noise)
             if dkey not in self.cache:
                 self.cache[dkey] = [
                     chunk_records(cfg, i, min(cfg.chunk, cfg.n_records - i * cfg.chunk), vehicle="nonlinear")[
@@ -93,10 +95,11 @@ class Models:
                     ]
                     for i in range(cfg.n_chunks)
                 ]
-            est = cfg.estimator()
+            cols = [ALL_BODY.index(c) for c in sensors]
+            est = dataclasses.replace(cfg, sensors=tuple(sensors)).estimator()
             stats = est.new_stats()
             for u, y, v in self.cache[dkey]:
-                est.accumulate(stats, u, y, speed=v)
+                est.accumulate(stats, u[:, :, cols], y, speed=v)
             self.cache[key] = est.fit_stats(stats)
         return self.cache[key]
 
