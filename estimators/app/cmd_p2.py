@@ -266,6 +266,13 @@ def _configure_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noises", type=csv_floats, help="restrict to these noise levels, e.g. 0.05")
     p.add_argument("--cars", type=_cars, help="restrict to these cars: linear, nonlinear (default both)")
     p.add_argument(
+        "--sensor-set",
+        dest="sensor_sets",
+        action="append",
+        type=csv_names,
+        help="restrict to this sensor set (repeatable), e.g. heave_acc,roll_acc,pitch_acc",
+    )
+    p.add_argument(
         "--baselines",
         type=_baselines,
         help="the trained baselines to run: narx,bp,arx (default: narx in --quick, all three else) or none",
@@ -303,6 +310,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         noises=args.noises,
         cars=args.cars,
         baselines=args.baselines,
+        sensor_sets=args.sensor_sets,
     )
     print(
         "P2 (deployable, causal 30 m band: forward-only high-pass of estimate and reference) and P3 (offline, "

@@ -159,6 +159,7 @@ def grid(
     noises: tuple[float, ...] | None = None,
     cars: tuple[str, ...] | None = None,
     baselines: tuple[str, ...] | None = None,
+    sensor_sets: tuple[tuple[str, ...], ...] | None = None,
 ) -> Grid:
     """The evaluation grid: ``quick`` (CI) is both sensor sets at class B, 60 km/h, 5 % noise, short records,
     small training sets; the full grid is classes A–E, 30 / 60 / 100 km/h, noise 0 and 5 %; both on the linear and
@@ -189,6 +190,7 @@ def grid(
         noises=noises or base.noises,
         cars=cars or base.cars,
         baselines=base.baselines if baselines is None else tuple(baselines),
+        sensor_sets=tuple(tuple(x) for x in sensor_sets) if sensor_sets else base.sensor_sets,
     )
 
 
@@ -326,10 +328,11 @@ def evaluate(
     noises: tuple[float, ...] | None = None,
     cars: tuple[str, ...] | None = None,
     baselines: tuple[str, ...] | None = None,
+    sensor_sets: tuple[tuple[str, ...], ...] | None = None,
 ) -> list[dict[str, Any]]:
     """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises, cars,
-    baselines)``."""
-    g = grid(quick, classes, speeds, noises, cars, baselines)
+    baselines, sensor_sets)``."""
+    g = grid(quick, classes, speeds, noises, cars, baselines, sensor_sets)
     models = _Models(quick, seed, progress)
     rows: list[dict[str, Any]] = []
     conds = g.conditions()
