@@ -35,6 +35,7 @@ def test_evaluate_quick(tmp_path):
     assert {r["car"] for r in rows} == {"linear", "nonlinear"}
     nl = [r for r in rows if r["car"] == "nonlinear"]
     assert {"wiener", "linear_retrained", "bank", "neural", "kalman", "narx"} <= {r["method"] for r in nl}
-    assert all(r["protocol"] == "P2" and r["R_bound_band"] != r["R_bound_band"] for r in nl)  # NaN bound
+    no_bound = [r["R_bound_band"] is None or r["R_bound_band"] != r["R_bound_band"] for r in nl]  # NaN/null
+    assert all(r["protocol"] == "P2" for r in nl) and all(no_bound)
     assert {"bank", "neural"} <= methods
     assert list((tmp_path / "fig").glob("*.png"))
