@@ -159,3 +159,30 @@ def test_defaults_follow_the_measured_kind(tmp_path, monkeypatch):
     assert isinstance(defaults.default_estimator(three, 0.13), WienerEstimator)
     with pytest.raises(ValueError, match="no shipped bank estimator"):
         defaults.default_estimator(three, 0.13, kind="bank")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["evaluate", "--cars", "truck"], "unknown car 'truck'; choose from linear, nonlinear"),
+        (["evaluate", "--baselines", "lstm"], "unknown baseline 'lstm'"),
+        (
+            ["train-estimator", "--kind", "bank", "--resume", "--out", "{tmp}/b.pt"],
+            "no checkpoint; drop --resume",
+        ),
+        (
+            ["train-estimator", "--kind", "bank", "--out", "{tmp}/b.pt", "--bank-out", "{tmp}/c.pt"],
+            "--bank-out goes with --kind neural",
+        ),
+        (["train-estimator", "--kind", "lstm", "--out", "{tmp}/b.pt"], "invalid choice: 'lstm'"),
+    ],
+)
+def test_cli_bad_input_is_one_line(argv, message, tmp_path, capsys):
+    from road_env.cli import main
+
+    try:
+        code = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and message in err[-1] and "Traceback" not in "".join(err)
