@@ -7,15 +7,15 @@ its training time and the held-out figures it reached (causal band R, full-band 
 Every consumer — the observation wrappers, ``road-env estimate`` and ``road-env evaluate`` — chooses through
 :func:`select_default`:
 
-0. the estimator kind: the one that measured best on a held-out mix of the linear and the nonlinear car
-   (``shipped/selection.json``, written by ``road-env measure-defaults``; :func:`best_kind`), where a file of
-   that kind is shipped for the sensors and lag, else the linear filter (``wiener``);
 1. the first sensor set of :data:`SENSOR_PREFERENCE` whose channels are all available (three body channels
    beat two; a speed-scheduled variant is preferred where the consumer trusts its speed signal — an
    environment's exact speed, not a GPS log's, which may leave the 30–100 km/h training range where a
    quadratic speed schedule extrapolates badly);
 2. among the shipped lags of that set, the shortest (``lag="shortest"``: a controller needs the estimate
-   now) or the longest (``lag="longest"``: offline survey, most accurate), or an exact lag [s].
+   now) or the longest (``lag="longest"``: offline survey, most accurate), or an exact lag [s];
+3. the estimator kind: the one that measured best on a held-out mix of the linear and the nonlinear car
+   (``shipped/selection.json``, written by ``road-env measure-defaults``; :func:`best_kind`) where a file of
+   that kind is shipped for the sensors and lag, else the linear filter (``wiener``).
 
 >>> select_default(("heave_acc", "pitch_acc", "roll_acc"), lag="longest").sensors
 ('heave_acc', 'roll_acc', 'pitch_acc')
@@ -130,20 +130,24 @@ def select_default(
     have = set(available)
     if lag not in ("shortest", "longest") and not isinstance(lag, (int, float)):
         raise ValueError(f"lag={lag!r} is not valid; choose 'shortest', 'longest' or a lag in seconds")
-    kinds = [kind] if kind is not None else list(dict.fromkeys([best_kind(), "wiener"]))
-    for k in kinds:
-        for cand in SENSOR_PREFERENCE:
-            if not set(cand) <= have or ("speed" in cand and not speed_scheduled):
-                continue
-            lags = _shipped_lags(cand, k)
-            if not lags:
-                continue
-            if lag == "shortest":
-                return default_estimator(cand, lags[0], kind=k)
-            if lag == "longest":
-                return default_estimator(cand, lags[-1], kind=k)
-            if any(abs(v - float(lag)) < 1e-9 for v in lags):
-                return default_estimator(cand, float(lag), kind=k)
+    for cand in SENSOR_PREFERENCE:
+        if not set(cand) <= have or ("speed" in cand and not speed_scheduled):
+            continue
+        # the lag is the consumer's requirement (over every kind shipped for the set); the kind then follows the
+        # measurement where it is shipped at that lag (default_estimator)
+        lags = (
+            _shipped_lags(cand, kind)
+            if kind is not None
+            else sorted({v for k in {_kind(e) for e in default_entries()} for v in _shipped_lags(cand, k)})
+        )
+        if not lags:
+            continue
+        if lag == "shortest":
+            return default_estimator(cand, lags[0], kind=kind)
+        if lag == "longest":
+            return default_estimator(cand, lags[-1], kind=kind)
+        if any(abs(v - float(lag)) < 1e-9 for v in lags):
+            return default_estimator(cand, float(lag), kind=kind)
     need = [list(c) for c in SENSOR_PREFERENCE if not ("speed" in c and not speed_scheduled)]
     raise ValueError(
         f"no shipped estimator reads the channels {sorted(have)} at lag {lag!r}; the shipped ones need one of "

@@ -208,4 +208,8 @@ def test_default_estimator_fallback_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         shipped = RoadEstimateObservation(gym.make(ENV_ID, **KW)).estimator
-    assert type(shipped).__name__ == "WienerEstimator"
+    from estimators.defaults import select_default
+
+    # the shipped kind the measurement picks for these sensors (selection.json), not a fallback
+    assert type(shipped) is type(select_default(SENSORS, lag="shortest"))
+    assert type(shipped).__name__ in ("WienerEstimator", "NeuralResidualEstimator", "WienerBankEstimator")
