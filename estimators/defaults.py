@@ -12,7 +12,10 @@ Every consumer — the observation wrappers, ``road-env estimate`` and ``road-en
    environment's exact speed, not a GPS log's, which may leave the 30–100 km/h training range where a
    quadratic speed schedule extrapolates badly);
 2. among the shipped lags of that set, the shortest (``lag="shortest"``: a controller needs the estimate
-   now) or the longest (``lag="longest"``: offline survey, most accurate), or an exact lag [s].
+   now) or the longest (``lag="longest"``: offline survey, most accurate), or an exact lag [s];
+3. the estimator kind: the one that measured best on a held-out mix of the linear and the nonlinear car
+   (``shipped/selection.json``, written by ``road-env measure-defaults``; :func:`best_kind`) where a file of
+   that kind is shipped for the sensors and lag, else the linear filter (``wiener``).
 
 >>> select_default(("heave_acc", "pitch_acc", "roll_acc"), lag="longest").sensors
 ('heave_acc', 'roll_acc', 'pitch_acc')
@@ -28,6 +31,7 @@ from typing import Any
 __all__ = [
     "SENSOR_PREFERENCE",
     "SHIPPED_DIR",
+    "best_kind",
     "default_entries",
     "default_estimator",
     "select_default",
@@ -35,6 +39,7 @@ __all__ = [
 
 SHIPPED_DIR = Path(__file__).with_name("shipped")
 INDEX = SHIPPED_DIR / "defaults.json"
+SELECTION = SHIPPED_DIR / "selection.json"
 
 #: Sensor sets of the shipped estimators, most informative first.
 SENSOR_PREFERENCE: tuple[tuple[str, ...], ...] = (
@@ -52,33 +57,57 @@ def default_entries() -> list[dict[str, Any]]:
     return json.loads(INDEX.read_text())["estimators"]
 
 
-def _shipped_lags(sensors: tuple[str, ...]) -> list[float]:
-    return sorted(float(e["lag_s"]) for e in default_entries() if tuple(e["sensors"]) == sensors)
+def best_kind() -> str:
+    """The estimator kind that measured best on the held-out mix of both cars (``shipped/selection.json``);
+    ``"wiener"`` when no measurement is shipped."""
+    if not SELECTION.exists():
+        return "wiener"
+    return str(json.loads(SELECTION.read_text())["best"])
 
 
-def default_estimator(sensors: Sequence[str] = ("heave_acc", "pitch_acc"), lag_s: float = 0.5) -> Any:
+def _kind(e: dict[str, Any]) -> str:
+    return str(e.get("kind", "wiener"))
+
+
+def _shipped_lags(sensors: tuple[str, ...], kind: str = "wiener") -> list[float]:
+    return sorted(
+        float(e["lag_s"]) for e in default_entries() if tuple(e["sensors"]) == sensors and _kind(e) == kind
+    )
+
+
+def default_estimator(
+    sensors: Sequence[str] = ("heave_acc", "pitch_acc"), lag_s: float = 0.5, kind: str | None = None
+) -> Any:
     """Load the shipped estimator for exactly ``sensors`` at ``lag_s`` [s].
 
     ``predict(u)`` takes ``(T, n_sensors)`` SI signals sampled at dt = 0.01 s (columns in the order of
     ``sensors``) and returns the front-left road [m] aligned with the input: element k estimates the road at
     sample k; the last ``lag_s / 0.01`` (and the first window) samples are NaN. One model serves 30–100 km/h and
-    classes A–E (it is linear, so road amplitude needs no scaling).
+    classes A–E. ``kind``: ``"wiener"``, ``"neural"``, ``"bank"``, or None for :func:`best_kind` where it is
+    shipped for these sensors and lag (else the linear filter).
     """
     from estimators.models import load_estimator
 
     key = tuple(sensors)
     entries = default_entries()
-    for e in entries:
-        if tuple(e["sensors"]) == key and abs(float(e["lag_s"]) - float(lag_s)) < 1e-9:
-            return load_estimator(SHIPPED_DIR / e["file"])
-    have = sorted({(",".join(e["sensors"]), float(e["lag_s"])) for e in entries})
+    kinds = [kind] if kind is not None else list(dict.fromkeys([best_kind(), "wiener"]))
+    for k in kinds:
+        for e in entries:
+            if _kind(e) == k and tuple(e["sensors"]) == key and abs(float(e["lag_s"]) - float(lag_s)) < 1e-9:
+                return load_estimator(SHIPPED_DIR / e["file"])
+    have = sorted({(_kind(e), ",".join(e["sensors"]), float(e["lag_s"])) for e in entries})
     raise ValueError(
-        f"no shipped estimator for sensors={key} lag_s={lag_s!r}; available (sensors, lag_s): {have}"
+        f"no shipped {kind or 'default'} estimator for sensors={key} lag_s={lag_s!r}; available (kind, sensors, "
+        f"lag_s): {have}"
     )
 
 
 def select_default(
-    available: Sequence[str], *, lag: str | float = "shortest", speed_scheduled: bool = True
+    available: Sequence[str],
+    *,
+    lag: str | float = "shortest",
+    speed_scheduled: bool = True,
+    kind: str | None = None,
 ) -> Any:
     """The shipped estimator the project's policy picks for the ``available`` channels (module docstring).
 
@@ -90,6 +119,8 @@ def select_default(
         Which shipped lag to take, or an exact lag [s].
     speed_scheduled : bool
         Whether the speed-scheduled variants may be chosen (the consumer's ``speed`` is exact and in range).
+    kind : str or None
+        Estimator kind; None: :func:`best_kind` where it is shipped for a sensor set and lag, else ``"wiener"``.
 
     Raises
     ------
@@ -102,15 +133,21 @@ def select_default(
     for cand in SENSOR_PREFERENCE:
         if not set(cand) <= have or ("speed" in cand and not speed_scheduled):
             continue
-        lags = _shipped_lags(cand)
+        # the lag is the consumer's requirement (over every kind shipped for the set); the kind then follows the
+        # measurement where it is shipped at that lag (default_estimator)
+        lags = (
+            _shipped_lags(cand, kind)
+            if kind is not None
+            else sorted({v for k in {_kind(e) for e in default_entries()} for v in _shipped_lags(cand, k)})
+        )
         if not lags:
             continue
         if lag == "shortest":
-            return default_estimator(cand, lags[0])
+            return default_estimator(cand, lags[0], kind=kind)
         if lag == "longest":
-            return default_estimator(cand, lags[-1])
+            return default_estimator(cand, lags[-1], kind=kind)
         if any(abs(v - float(lag)) < 1e-9 for v in lags):
-            return default_estimator(cand, float(lag))
+            return default_estimator(cand, float(lag), kind=kind)
     need = [list(c) for c in SENSOR_PREFERENCE if not ("speed" in c and not speed_scheduled)]
     raise ValueError(
         f"no shipped estimator reads the channels {sorted(have)} at lag {lag!r}; the shipped ones need one of "
