@@ -7,8 +7,8 @@ deflection at each corner (the travel sensors) — scaled by fixed factors (:dat
 variants append (through :mod:`estimators.streaming`):
 
 * ``"none"``: nothing;
-* ``"estimated"``: :class:`~estimators.streaming.RoadEstimateObservation` with the shipped default estimator
-  for the accelerations (front-left road, lag 0) and a preview of the last ``wheelbase/speed`` seconds of
+* ``"estimated"``: :class:`~estimators.streaming.RoadEstimateObservation` with the shipped linear filter
+  (kind ``wiener``, the one the shipped policies were trained on) for the accelerations (front-left road, lag 0) and a preview of the last ``wheelbase/speed`` seconds of
   the estimate (8 points) — what the rear axle is about to meet;
 * ``"true"``: :class:`~estimators.streaming.TrueRoadObservation`, the same layout from the true road (oracle).
 
@@ -241,6 +241,13 @@ def make_task_env(
         from estimators.streaming import RoadEstimateObservation, TrueRoadObservation
 
         if road == "estimated":
+            if estimator is None:
+                # the shipped policies were trained on the linear filter's output: pinned, so that they keep
+                # seeing what they were trained on when the measured default kind changes
+                from estimators.defaults import select_default
+                from estimators.streaming.features import env_settings
+
+                estimator = select_default(env_settings(env).sensors, lag="shortest", kind="wiener")
             env = RoadEstimateObservation(env, estimator, preview_s="wheelbase", n_preview=N_PREVIEW)
         else:
             env = TrueRoadObservation(env, preview_s="wheelbase", n_preview=N_PREVIEW)

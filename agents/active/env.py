@@ -173,7 +173,11 @@ def make_active_env(
         **env_kwargs,
     )
     if road == "estimated":
-        est = select_default(ESTIMATOR_SENSORS, lag=float(estimator_lag_s), speed_scheduled=False)
+        # the linear filter, the one kind shipped at every lag of the table (0 / 0.07 / 0.13 s), so the lag rows
+        # compare one estimator family; the policies were trained on it
+        est = select_default(
+            ESTIMATOR_SENSORS, lag=float(estimator_lag_s), speed_scheduled=False, kind="wiener"
+        )
         return RoadEstimateObservation(ForceCompensation(env), est, preview="wheelbase", n_preview=N_POINTS)
     if road == "true":
         return TrueRoadObservation(env, lag_s=estimator_lag_s, preview="wheelbase", n_preview=N_POINTS)
