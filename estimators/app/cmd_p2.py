@@ -18,6 +18,8 @@ from road_env.cli_types import (
     output_folder,
     pair_of_floats,
 )
+from road_env.parallel import add_arguments as add_parallel_arguments
+from road_env.parallel import engine_from_args
 
 _JSON = output_file((".json",))
 _SPEED = float_in(0.0, 250.0, low_open=True, unit="km/h")
@@ -86,6 +88,7 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         type=_JSON,
         help="add/replace this model's entry (file, command, training time, held-out figures) in INDEX",
     )
+    add_parallel_arguments(p)
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -108,7 +111,7 @@ def _run_train(args: argparse.Namespace) -> int:
         block=args.block,
         speed_degree=args.speed_degree,
     )
-    est, info = train_estimator(cfg, args.out, resume=args.resume)
+    est, info = train_estimator(cfg, args.out, resume=args.resume, engine=engine_from_args(args))
     scores = held_out_scores(est, cfg)
     print(
         f"trained on {info['hours']:.2f} h ({info['n_records']} records) in {info['train_s']:.1f} s -> {args.out}"

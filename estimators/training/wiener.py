@@ -24,9 +24,17 @@ from estimators.evaluation.metrics import score_records
 from estimators.models.base import torch_single_thread
 from estimators.models.io import load_checkpoint, save_checkpoint
 from estimators.models.wiener import WienerEstimator, WienerStats
+from road_env.parallel import Engine
 from road_env.road import ISO_CLASSES
 
-__all__ = ["TrainConfig", "assert_disjoint_seeds", "chunk_records", "held_out_scores", "train_estimator"]
+__all__ = [
+    "TrainConfig",
+    "assert_disjoint_seeds",
+    "chunk_records",
+    "chunk_stats",
+    "held_out_scores",
+    "train_estimator",
+]
 
 CHECKPOINT_KIND = "WienerTrainingCheckpoint"
 
@@ -159,6 +167,31 @@ def _load_state(path: Path, cfg: TrainConfig) -> tuple[WienerStats, int]:
     return stats, int(meta["chunks_done"])
 
 
+def chunk_stats(cfg: TrainConfig, i: int) -> WienerStats:
+    """The normal-equation sums of training chunk ``i`` alone (a pure function of ``cfg`` and ``i``: any worker
+    computes the same numbers)."""
+    n = min(cfg.chunk, cfg.n_records - i * cfg.chunk)
+    u, y, v, _ = chunk_records(cfg, i, n)
+    est = cfg.estimator()
+    with torch_single_thread():
+        return est.accumulate(est.new_stats(), u, y, speed=v)
+
+
+def _add_stats(total: WienerStats, part: WienerStats) -> None:
+    """``total += part`` in place (chunks are added in chunk order, so the sums do not depend on the workers)."""
+    total.gram += part.gram
+    total.cross += part.cross
+    total.n += part.n
+    total.n_records += part.n_records
+
+
+def _block_size(engine: Engine) -> int:
+    """Chunks per map between checkpoints: 1 serially, a few per worker in parallel (a cluster: 64)."""
+    if engine.serial:
+        return 1
+    return 64 if engine.address is not None else 4 * engine.workers
+
+
 def train_estimator(
     cfg: TrainConfig,
     out: str | os.PathLike[str] | None = None,
@@ -168,13 +201,16 @@ def train_estimator(
     progress: bool = True,
     stop_after: int | None = None,
     keep_checkpoint: bool = False,
+    engine: Engine | None = None,
 ) -> tuple[WienerEstimator | None, dict[str, Any]]:
     """Train the P2 estimator of ``cfg``; write it atomically to ``out`` if given.
 
     ``checkpoint`` (default ``out + ".ckpt"``) is rewritten atomically after every chunk; ``resume=True``
     continues from it (its settings must match ``cfg``). ``stop_after`` stops after that many chunks in this call
     (an interruption, for tests) and returns ``(None, info)``. The checkpoint is removed once the model is
-    written, unless ``keep_checkpoint``.
+    written, unless ``keep_checkpoint``. ``engine`` (:class:`road_env.parallel.Engine`, default serial) simulates
+    and accumulates the chunks on Ray workers, a block of chunks per checkpoint; each chunk's sums are computed
+    alone and added in chunk order, so the model is bit for bit the same on any number of workers.
 
     Returns the fitted estimator and ``info`` (``train_s`` [s], ``n_records``, ``hours``, ``chunks_done``).
     """
@@ -192,7 +228,8 @@ def train_estimator(
     assert_disjoint_seeds(cfg.seed, cfg.n_chunks)
     t0 = time.perf_counter()
     ran = 0
-    with torch_single_thread():
+    engine = engine or Engine()
+    with engine, torch_single_thread():
         bar = tqdm(
             total=cfg.n_chunks,
             initial=done,
@@ -200,17 +237,25 @@ def train_estimator(
             unit="chunk",
             disable=not progress,
         )
-        for i in range(done, cfg.n_chunks):
+        i, step = done, _block_size(engine)
+        while i < cfg.n_chunks:
             if stop_after is not None and ran >= stop_after:
                 bar.close()
                 return None, {"chunks_done": i, "train_s": time.perf_counter() - t0}
-            n = min(cfg.chunk, cfg.n_records - i * cfg.chunk)
-            u, y, v, _ = chunk_records(cfg, i, n)
-            est.accumulate(stats, u, y, speed=v)
+            n_block = min(step, cfg.n_chunks - i, *(() if stop_after is None else (stop_after - ran,)))
+            block = range(i, i + n_block)
+            parts = (
+                [chunk_stats(cfg, i)]
+                if engine.serial
+                else engine.map(chunk_stats, [(cfg, j) for j in block], star=True, progress=False)
+            )
+            for part in parts:
+                _add_stats(stats, part)
+            i += n_block
             if ckpt is not None:
-                _save_state(ckpt, cfg, stats, i + 1)
-            ran += 1
-            bar.update(1)
+                _save_state(ckpt, cfg, stats, i)
+            ran += n_block
+            bar.update(n_block)
         bar.close()
         est.fit_stats(stats)
         est.training_conditions_ = cfg.conditions()

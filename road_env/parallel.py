@@ -1,0 +1,355 @@
+"""One ordered map over independent tasks: serial in this process, or on Ray (local workers or a cluster).
+
+``road-env evaluate``, ``train-estimator`` and ``evaluate-agents`` hand their independent pieces of work (grid
+conditions, training chunks, episodes) to :func:`ordered_map`. With ``workers=1`` and no address it is a plain
+loop in this process and Ray is not imported; with ``workers=N`` it starts a local Ray instance of ``N`` CPUs;
+with ``address`` it connects to a running Ray cluster (``ray start --head`` on one machine, ``ray start
+--address HEAD:6379`` on the others; see ``docs/scaling.md``). Results come back in task order whatever order
+the workers finish in, so a task that depends only on its arguments (its seeds) gives the same numbers on any
+number of workers. Each worker runs its tasks with BLAS / OpenMP / torch pinned to one thread (one task per
+CPU). A progress bar advances as results arrive.
+
+>>> ordered_map(pow, [(2, 3), (3, 2)], star=True, progress=False)
+[8, 9]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+from tqdm.auto import tqdm
+
+from road_env.cli_types import int_at_least
+
+__all__ = [
+    "THREAD_VARS",
+    "Engine",
+    "SharedCache",
+    "add_arguments",
+    "engine_from_args",
+    "ordered_map",
+    "ray_address",
+]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: Environment variables that pin the numerical libraries of a worker to one thread.
+THREAD_VARS = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+_ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9_.\-]+:\d{1,5})$")
+INSTALL_HINT = "Ray is not installed: pip install road-env[ray]"
+
+
+def ray_address(text: str) -> str:
+    """``argparse`` type of ``--ray-address``: ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``.
+
+    >>> ray_address("10.0.0.5:6379")
+    '10.0.0.5:6379'
+    """
+    t = text.strip()
+    if not _ADDRESS.match(t):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a Ray address; valid: auto, HOST:PORT (e.g. 10.0.0.5:6379) or ray://HOST:PORT"
+        )
+    return t
+
+
+@dataclass(frozen=True)
+class Engine:
+    """Where :func:`ordered_map` runs: ``workers`` local processes (1: serial, no Ray) or the Ray cluster at
+    ``address`` (then ``workers`` is ignored: the cluster's CPUs are used).
+
+    Used as a context manager it keeps one Ray instance up for several maps (a local start costs seconds)::
+
+        with Engine(workers=2) as eng:
+            a = eng.map(f, tasks_a)
+            b = eng.map(g, tasks_b)
+    """
+
+    workers: int = 1
+    address: str | None = None
+    _started: list[bool] = field(default_factory=list, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {self.workers!r}")
+        if self.address is not None:
+            try:
+                ray_address(self.address)
+            except argparse.ArgumentTypeError as exc:
+                raise ValueError(str(exc)) from None
+
+    @property
+    def serial(self) -> bool:
+        """True when the tasks run in this process (one worker, no cluster)."""
+        return self.workers == 1 and self.address is None
+
+    def __enter__(self) -> Engine:
+        if not self.serial:
+            self._started.append(_connect(_import_ray(), self.workers, self.address))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._started and self._started.pop():
+            _import_ray().shutdown()
+
+    def map(
+        self,
+        fn: Callable[..., R],
+        tasks: Iterable[Any],
+        *,
+        star: bool = False,
+        desc: str | None = None,
+        progress: bool = True,
+        submit_order: Sequence[int] | None = None,
+    ) -> list[R]:
+        """``[fn(t) for t in tasks]`` (``fn(*t)`` with ``star``) on this engine; see :func:`ordered_map`."""
+        return ordered_map(
+            fn,
+            tasks,
+            workers=self.workers,
+            address=self.address,
+            star=star,
+            desc=desc,
+            progress=progress,
+            submit_order=submit_order,
+        )
+
+    def shared_cache(self) -> dict[Any, Any] | SharedCache:
+        """A memo for the tasks of this engine: a plain dict when serial, else a :class:`SharedCache` (call
+        inside ``with engine:``)."""
+        return {} if self.serial else SharedCache()
+
+
+class _Store:
+    """The Ray actor behind :class:`SharedCache`: values by key, and which keys a worker is computing."""
+
+    def __init__(self) -> None:
+        self.values: dict[Any, Any] = {}
+        self.claimed: set[Any] = set()
+
+    def claim(self, key: Any) -> tuple[str, Any]:
+        if key in self.values:
+            return "ready", self.values[key]
+        if key in self.claimed:
+            return "wait", None
+        self.claimed.add(key)
+        return "yours", None
+
+    def put(self, key: Any, value: Any) -> None:
+        self.values[key] = value
+
+
+_LOCAL: dict[str, dict[Any, Any]] = {}  # per worker process: the values it has already fetched or computed
+
+
+class SharedCache:
+    """A memo shared by the Ray workers of one :class:`Engine`, used like the dict of a ``key not in cache:
+    cache[key] = compute()`` memo: the first worker to miss a key computes it, a worker that misses a key
+    another one is computing waits for it, and every worker keeps what it has seen. When the computation is a
+    pure function of the key (seeded), the values are those of the serial run.
+    """
+
+    _POLL_S = 0.05
+
+    def __init__(self) -> None:
+        import uuid
+
+        ray = _import_ray()
+        self._id = uuid.uuid4().hex
+        self._store = ray.remote(num_cpus=0)(_Store).remote()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"_id": self._id, "_store": self._store}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    @property
+    def _local(self) -> dict[Any, Any]:
+        return _LOCAL.setdefault(self._id, {})
+
+    def __contains__(self, key: Any) -> bool:
+        if key in self._local:
+            return True
+        ray = _import_ray()
+        while True:
+            state, value = ray.get(self._store.claim.remote(key))
+            if state == "ready":
+                self._local[key] = value
+                return True
+            if state == "yours":
+                return False
+            time.sleep(self._POLL_S)
+
+    def __getitem__(self, key: Any) -> Any:
+        return self._local[key]
+
+    def __setitem__(self, key: Any, value: Any) -> None:
+        self._local[key] = value
+        _import_ray().get(self._store.put.remote(key, value))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--workers N`` and ``--ray-address ADDR`` to a subcommand's parser."""
+    parser.add_argument(
+        "--workers",
+        type=int_at_least(1),
+        default=1,
+        help="run on N local Ray workers (default 1: serial, in this process); same numbers either way",
+    )
+    parser.add_argument(
+        "--ray-address",
+        type=ray_address,
+        default=None,
+        metavar="ADDR",
+        help="run on an existing Ray cluster (auto, HOST:PORT or ray://HOST:PORT); see docs/scaling.md",
+    )
+
+
+def engine_from_args(args: argparse.Namespace) -> Engine:
+    """The :class:`Engine` of ``--workers`` / ``--ray-address``."""
+    return Engine(workers=args.workers, address=args.ray_address)
+
+
+def _pinned_call(fn: Callable[..., R], task: Any, star: bool) -> R:
+    """Run one task with the numerical libraries on one thread (what every worker does)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        try:  # torch keeps its own pool; only touch it when the task brought torch in
+            import sys
+
+            torch = sys.modules.get("torch")
+            if torch is not None:
+                torch.set_num_threads(1)
+        except Exception:  # pragma: no cover - a torch without set_num_threads
+            pass
+        return fn(*task) if star else fn(task)
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError(INSTALL_HINT) from None
+    return ray
+
+
+def _connect(ray: Any, workers: int, address: str | None) -> bool:
+    """Start a local Ray instance of ``workers`` CPUs or join the cluster at ``address``; returns True when this
+    call started it (and so shuts it down afterwards)."""
+    if ray.is_initialized():
+        return False
+    try:
+        if address is None:  # local workers inherit this process's environment (PYTHONPATH included)
+            os.environ.update({k: v for k, v in THREAD_VARS.items() if k not in os.environ})
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        else:  # the cluster's nodes have road-env installed (docs/scaling.md); pin their threads
+            ray.init(
+                address=address,
+                log_to_driver=False,
+                runtime_env={"env_vars": THREAD_VARS},
+                configure_logging=False,
+            )
+    except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:
+        where = (
+            "start a local Ray instance" if address is None else f"connect to the Ray cluster at {address!r}"
+        )
+        detail = " ".join(str(exc).split())[:200]
+        raise ValueError(f"cannot {where}: {detail} (start one with `ray start --head`)") from None
+    return True
+
+
+def ordered_map(
+    fn: Callable[..., R],
+    tasks: Iterable[Any],
+    *,
+    workers: int = 1,
+    address: str | None = None,
+    star: bool = False,
+    desc: str | None = None,
+    progress: bool = True,
+    submit_order: Sequence[int] | None = None,
+) -> list[R]:
+    """``[fn(t) for t in tasks]`` (``fn(*t)`` with ``star``), serially or on Ray, results in task order.
+
+    Parameters
+    ----------
+    fn
+        A module-level function (Ray ships it to the workers by reference: the workers import its module).
+    tasks
+        The task arguments; each must be picklable.
+    workers
+        1 (default): a loop in this process, Ray is not imported. ``N > 1``: a local Ray instance of ``N`` CPUs,
+        started for this call and shut down after it (unless Ray was already initialised).
+    address
+        A running Ray cluster (``auto``, ``HOST:PORT``, ``ray://HOST:PORT``); ``workers`` is then ignored.
+    star
+        Unpack each task as positional arguments.
+    desc, progress
+        The progress bar's label; ``progress=False`` hides it.
+    submit_order
+        A permutation of the task indices: the order in which Ray workers pick the tasks up (e.g. the longest
+        first, or tasks that need different cached models side by side); the results stay in task order.
+        The serial loop ignores it.
+
+    Returns
+    -------
+    list
+        ``fn``'s results, in the order of ``tasks``.
+
+    Raises
+    ------
+    RuntimeError
+        Ray is needed and not installed (``pip install road-env[ray]``).
+    ValueError
+        Bad ``workers`` / ``address``, or the cluster cannot be reached. A task's own exception is re-raised
+        as itself.
+    """
+    engine = Engine(workers, address)
+    items: Sequence[Any] = list(tasks)
+    bar = tqdm(total=len(items), desc=desc, disable=not progress)
+    try:
+        if engine.serial:
+            out = []
+            for t in items:
+                out.append(fn(*t) if star else fn(t))
+                bar.update(1)
+            return out
+        order = list(range(len(items))) if submit_order is None else list(submit_order)
+        if sorted(order) != list(range(len(items))):
+            raise ValueError(f"submit_order must be a permutation of 0..{len(items) - 1}, got {order}")
+        with engine:
+            return _ray_map(fn, items, star, bar, order)
+    finally:
+        bar.close()
+
+
+def _ray_map(fn: Callable[..., R], items: Sequence[Any], star: bool, bar: Any, order: list[int]) -> list[R]:
+    ray = _import_ray()
+    remote = ray.remote(num_cpus=1, max_retries=0)(_pinned_call)
+    fn_ref = ray.put(fn)  # shipped once (a partial may carry trained models), not once per task
+    refs: list[Any] = [None] * len(items)
+    for k in order:
+        refs[k] = remote.remote(fn_ref, items[k], star)
+    results: dict[Any, Any] = {}
+    pending = list(refs)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:  # get at once: a failed task stops the map instead of leaving the others waiting
+                results[ref] = ray.get(ref)
+            bar.update(len(done))
+    except ray.exceptions.RayTaskError as exc:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        cause = getattr(exc, "cause", None)
+        raise (cause if isinstance(cause, BaseException) else exc.as_instanceof_cause()) from None
+    return [results[ref] for ref in refs]
