@@ -168,6 +168,7 @@ def _configure_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--classes", type=csv_names, help="restrict to these road classes, e.g. B,C")
     p.add_argument("--speeds", type=csv_floats, help="restrict to these speeds [km/h], e.g. 60")
     p.add_argument("--noises", type=csv_floats, help="restrict to these noise levels, e.g. 0.05")
+    add_parallel_arguments(p)
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
@@ -181,6 +182,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         classes=args.classes,
         speeds=args.speeds,
         noises=args.noises,
+        engine=engine_from_args(args),
     )
     print(
         "P2 (deployable, causal 30 m band: forward-only high-pass of estimate and reference) and P3 (offline, "

@@ -25,12 +25,12 @@ Mismatch rows: true vehicle with masses and stiffnesses ±20 % off nominal; the 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from estimators.defaults import default_entries, default_estimator
 from estimators.models.arx import ARXEstimator
@@ -40,6 +40,7 @@ from estimators.models.kalman import KalmanRoadEstimator
 from estimators.models.narx import NARXEstimator
 from estimators.models.wiener import WienerEstimator
 from estimators.training.wiener import TrainConfig, chunk_records, train_estimator
+from road_env.parallel import Engine
 from road_env.vehicle import FullCarParams
 
 from .bound import physical_limit
@@ -109,9 +110,9 @@ def _score(preds: Any, ys: np.ndarray, speed_kmh: float, causal: bool) -> dict[s
 class _Models:
     """Trains (or loads) each model once and caches it."""
 
-    def __init__(self, quick: bool, seed: int, progress: bool) -> None:
+    def __init__(self, quick: bool, seed: int, progress: bool, cache: Any = None) -> None:
         self.quick, self.seed, self.progress = quick, seed, progress
-        self.cache: dict[Any, Any] = {}
+        self.cache: Any = {} if cache is None else cache  # a SharedCache on Ray workers
 
     def wiener(self, sensors, lag, vehicle=None, tag="nominal") -> WienerEstimator:
         key = ("wiener", sensors, lag, tag)
@@ -347,41 +348,75 @@ def condition_rows(models: _Models, g: Grid, cond: tuple, seed: int, tag: int) -
 
 def mismatch_rows(models: _Models, g: Grid, seed: int, tag0: int) -> list[dict[str, Any]]:
     """Vehicle-parameter mismatch (true car ±20 % off nominal), 60 km/h, class B, 5 % noise."""
-    rows, tag = [], tag0
-    base = {"road_class": "B", "speed_kmh": 60.0, "noise": 0.05}
-    for factor in g.mismatch_factors:
-        veh = mismatched_vehicle(factor)
-        vtag = f"x{factor:.3f}"
-        for sensors in g.sensor_sets:
-            tag += 1
-            u, y = _records(sensors, "B", 60.0, 0.05, g.n_records, g.duration_s, seed, tag, vehicle=veh)
-            b1, _ = _bounds(sensors, "B", 60.0, 0.05, vehicle=veh)
-            for lag in (0.0, 0.5):
-                ests = {
-                    "kalman_nominal": [
-                        KalmanRoadEstimator(sensors, noise=0.05, lag_s=lag).fit().predict(r) for r in u
-                    ],
-                    "kalman_true_model": [
-                        KalmanRoadEstimator(sensors, vehicle=veh, noise=0.05, lag_s=lag).fit().predict(r)
-                        for r in u
-                    ],
-                    "wiener": models.wiener(sensors, lag).predict_batch(u),
-                    "wiener_retrained": models.wiener(sensors, lag, vehicle=veh, tag=vtag).predict_batch(u),
-                }
-                for name, pred in ests.items():
-                    rows.append(
-                        _row(
-                            f"P2-mismatch{vtag}",
-                            name,
-                            {"sensors": ",".join(sensors), **base},
-                            lag,
-                            _score(pred, y, 60.0, True),
-                            R_causal_band=math.nan,
-                            R_bound_band=b1,
-                            efficiency=math.nan,
-                        )
-                    )
+    rows: list[dict[str, Any]] = []
+    for _, unit in _mismatch_units(g, tag0):
+        rows += _mismatch_unit_rows(models, g, seed, *unit)
     return rows
+
+
+def _mismatch_units(g: Grid, tag0: int) -> list[tuple[str, tuple[int, float, tuple[str, ...]]]]:
+    """(test stream tag, mismatch factor, sensors) of each mismatch block, in row order."""
+    pairs = [(f, s) for f in g.mismatch_factors for s in g.sensor_sets]
+    return [("mismatch", (tag0 + k, f, s)) for k, (f, s) in enumerate(pairs, start=1)]
+
+
+def _mismatch_unit_rows(models: _Models, g: Grid, seed: int, tag: int, factor: float, sensors) -> list[dict]:
+    """Mismatch rows of one (factor, sensors) block on its own held-out records."""
+    rows = []
+    base = {"road_class": "B", "speed_kmh": 60.0, "noise": 0.05}
+    veh = mismatched_vehicle(factor)
+    vtag = f"x{factor:.3f}"
+    u, y = _records(sensors, "B", 60.0, 0.05, g.n_records, g.duration_s, seed, tag, vehicle=veh)
+    b1, _ = _bounds(sensors, "B", 60.0, 0.05, vehicle=veh)
+    for lag in (0.0, 0.5):
+        ests = {
+            "kalman_nominal": [
+                KalmanRoadEstimator(sensors, noise=0.05, lag_s=lag).fit().predict(r) for r in u
+            ],
+            "kalman_true_model": [
+                KalmanRoadEstimator(sensors, vehicle=veh, noise=0.05, lag_s=lag).fit().predict(r) for r in u
+            ],
+            "wiener": models.wiener(sensors, lag).predict_batch(u),
+            "wiener_retrained": models.wiener(sensors, lag, vehicle=veh, tag=vtag).predict_batch(u),
+        }
+        for name, pred in ests.items():
+            rows.append(
+                _row(
+                    f"P2-mismatch{vtag}",
+                    name,
+                    {"sensors": ",".join(sensors), **base},
+                    lag,
+                    _score(pred, y, 60.0, True),
+                    R_causal_band=math.nan,
+                    R_bound_band=b1,
+                    efficiency=math.nan,
+                )
+            )
+    return rows
+
+
+def _task_rows(models: _Models, g: Grid, seed: int, kind: str, args: tuple) -> list[dict[str, Any]]:
+    """The rows of one independent piece of :func:`evaluate` (a condition or a mismatch block)."""
+    with torch_single_thread():
+        if kind == "condition":
+            cond, tag = args
+            return condition_rows(models, g, cond, seed, tag)
+        return _mismatch_unit_rows(models, g, seed, *args)
+
+
+def _submit_order(tasks: list[tuple[str, tuple]], g: Grid) -> list[int]:
+    """Ray pick-up order: the sensor sets side by side (their models differ, so two workers do not wait for
+    the same model), conditions before mismatch blocks; the rows keep the task order."""
+
+    def sensors(k: int) -> tuple[str, ...]:
+        kind, args = tasks[k]
+        return args[0][0] if kind == "condition" else args[2]
+
+    def key(k: int) -> tuple[bool, int, int]:
+        rank = sum(1 for j in range(k) if tasks[j][0] == tasks[k][0] and sensors(j) == sensors(k))
+        return (tasks[k][0] != "condition", rank, g.sensor_sets.index(sensors(k)))
+
+    return sorted(range(len(tasks)), key=key)
 
 
 def evaluate(
@@ -392,14 +427,27 @@ def evaluate(
     classes: tuple[str, ...] | None = None,
     speeds: tuple[float, ...] | None = None,
     noises: tuple[float, ...] | None = None,
+    engine: Engine | None = None,
 ) -> list[dict[str, Any]]:
-    """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises)``."""
+    """All P2/P3 rows (see the module docstring) over :func:`grid` ``(quick, classes, speeds, noises)``.
+
+    ``engine`` (:class:`road_env.parallel.Engine`, default serial) runs the conditions and mismatch blocks on
+    Ray workers; each model is trained once, by the first worker that needs it (the same seeded training as
+    the serial run), and shared, so the rows are the serial rows bit for bit, in the same order.
+    """
     g = grid(quick, classes, speeds, noises)
-    models = _Models(quick, seed, progress)
-    rows: list[dict[str, Any]] = []
+    engine = engine or Engine()
     conds = g.conditions()
-    with torch_single_thread():
-        for tag, cond in enumerate(tqdm(conds, desc="evaluate", disable=not progress), start=1):
-            rows += condition_rows(models, g, cond, seed, tag)
-        rows += mismatch_rows(models, g, seed, len(conds))
-    return rows
+    tasks = [("condition", (cond, tag)) for tag, cond in enumerate(conds, start=1)]
+    tasks += _mismatch_units(g, len(conds))
+    with engine:
+        models = _Models(quick, seed, progress, engine.shared_cache())
+        parts = engine.map(
+            functools.partial(_task_rows, models, g, seed),
+            tasks,
+            star=True,
+            desc="evaluate",
+            progress=progress,
+            submit_order=None if engine.serial else _submit_order(tasks, g),
+        )
+    return [row for part in parts for row in part]
