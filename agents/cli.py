@@ -12,6 +12,8 @@ import yaml
 
 from road_env.cli import Command, format_table
 from road_env.cli_types import float_in, int_at_least, output_file
+from road_env.parallel import add_arguments as add_parallel_arguments
+from road_env.parallel import engine_from_args, ray_address
 
 from .task import ACTIONS, REWARDS, ROAD_MODES
 
@@ -69,6 +71,19 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint next to --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--backend",
+        default="sb3",
+        choices=("sb3", "rllib"),
+        help="sb3: stable-baselines3 in this process (default); rllib: RLlib with env runners on Ray",
+    )
+    p.add_argument(
+        "--iterations", type=int_at_least(1), default=20, help="rllib: training iterations (default 20)"
+    )
+    p.add_argument(
+        "--env-runners", type=int_at_least(0), default=2, help="rllib: Ray env runners sampling (default 2)"
+    )
+    p.add_argument("--ray-address", type=ray_address, default=None, help="rllib: an existing Ray cluster")
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -81,6 +96,8 @@ def _run_train(args: argparse.Namespace) -> int:
             return 2
         k, v = item.split("=", 1)
         overrides[k] = yaml.safe_load(v)
+    if args.backend == "rllib":
+        return _run_train_rllib(args)
     rec = train_agent(
         args.out,
         road=args.road,
@@ -101,6 +118,33 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_train_rllib(args: argparse.Namespace) -> int:
+    from .rllib import train_rllib
+
+    if args.resume or args.set or args.timesteps is not None:
+        raise ValueError(
+            "--backend rllib trains for --iterations; --resume, --set and --timesteps are SB3 only"
+        )
+    rec = train_rllib(
+        args.out,
+        algo=args.algo,
+        road=args.road,
+        residual=args.residual,
+        reward=args.reward,
+        action=args.action,
+        residual_scale=args.residual_scale,
+        seed=args.seed,
+        iterations=args.iterations,
+        num_env_runners=args.env_runners,
+        ray_address=args.ray_address,
+        command="road-env " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+    )
+    print(
+        f"saved {args.out}: {rec['timesteps']} steps ({rec['iterations']} RLlib iterations) in {rec['train_s']} s"
+    )
+    return 0
+
+
 def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--json",
@@ -114,6 +158,7 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--policy-dir", default=None, help="folder of sac_{none,estimated,true}.zip")
     p.add_argument("--no-sweep", action="store_true", help="only B and C at 60 km/h")
+    add_parallel_arguments(p)
 
 
 def _run_eval(args: argparse.Namespace) -> int:
@@ -125,6 +170,7 @@ def _run_eval(args: argparse.Namespace) -> int:
         n_episodes=args.episodes,
         policy_dir=args.policy_dir or POLICY_DIR,
         sweep=not args.no_sweep,
+        engine=engine_from_args(args),
     )
     summary = summarize(rows)
     print(format_table(rows, TABLE_COLUMNS))

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from road_env.parallel import Engine
 from road_env.road import ISO_CLASSES
 
 from .controllers import Controller, make_controller
@@ -101,8 +102,12 @@ def evaluate(
     conditions: Sequence[tuple[str, float]] | None = None,
     sweep: bool = True,
     seed0: int = EVAL_SEED0,
+    engine: Engine | None = None,
 ) -> list[dict[str, Any]]:
-    """Evaluate each row on each condition; returns one dict per (row, class, speed)."""
+    """Evaluate each row on each condition; returns one dict per (row, class, speed).
+
+    ``engine`` (:class:`road_env.parallel.Engine`, default serial) runs the (row, condition) cells on Ray
+    workers; the episodes keep their seeds, so the rows equal the serial ones."""
     rows = list(rows or ALL_ROWS)
     n_ep = n_episodes or (1 if quick else 6)
     conds = list(conditions or MAIN_CONDITIONS)
@@ -112,18 +117,37 @@ def evaluate(
         else:
             conds += [(c, v) for c in ("B", "C") for v in SWEEP_SPEEDS]
     actors = _actors(Path(policy_dir), rows)
-    results = []
-    for name, (actor, task) in actors.items():
-        for cls, v in conds:
-            env = make_task_env(**task, road_class=cls, speed_kmh=v)
-            base = seed0 + 1000 * ISO_CLASSES.index(cls)  # other roads per class (not one road rescaled)
-            eps = [run_episode(actor, env, base + i) for i in range(n_ep)]
-            env.close()
-            row = {"controller": name, "road_class": cls, "speed_kmh": v, "n_episodes": n_ep}
-            for key in eps[0]:
-                row[key] = float(np.mean([e[key] for e in eps]))
-            results.append(row)
-    return results
+    engine = engine or Engine()
+    if engine.serial:
+        return [
+            _condition_row(name, *actors[name], cls, v, n_ep, seed0) for name in actors for cls, v in conds
+        ]
+    tasks = [(str(policy_dir), name, cls, v, n_ep, seed0) for name in actors for cls, v in conds]
+    return engine.map(_worker_row, tasks, star=True, desc="evaluate-agents")
+
+
+def _condition_row(
+    name: str, actor: Any, task: dict[str, Any], cls: str, v: float, n_ep: int, seed0: int
+) -> dict[str, Any]:
+    """One table row: ``actor`` (row ``name``) over ``n_ep`` held-out episodes of class ``cls`` at ``v`` km/h."""
+    env = make_task_env(**task, road_class=cls, speed_kmh=v)
+    base = seed0 + 1000 * ISO_CLASSES.index(cls)  # other roads per class (not one road rescaled)
+    eps = [run_episode(actor, env, base + i) for i in range(n_ep)]
+    env.close()
+    row = {"controller": name, "road_class": cls, "speed_kmh": v, "n_episodes": n_ep}
+    for key in eps[0]:
+        row[key] = float(np.mean([e[key] for e in eps]))
+    return row
+
+
+_WORKER_ACTORS: dict[tuple[str, str], tuple[Any, dict[str, Any]]] = {}
+
+
+def _worker_row(policy_dir: str, name: str, cls: str, v: float, n_ep: int, seed0: int) -> dict[str, Any]:
+    """:func:`_condition_row` on a Ray worker, which loads each row's actor once (from the same files)."""
+    if (policy_dir, name) not in _WORKER_ACTORS:
+        _WORKER_ACTORS[policy_dir, name] = _actors(Path(policy_dir), [name])[name]
+    return _condition_row(name, *_WORKER_ACTORS[policy_dir, name], cls, v, n_ep, seed0)
 
 
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

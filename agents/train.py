@@ -186,9 +186,13 @@ def policy_info(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def load_policy(path: str | os.PathLike[str], algo: str | None = None):
-    """Load a saved SB3 policy (algorithm from the JSON sidecar when not given)."""
+    """Load a saved SB3 policy (algorithm from the JSON sidecar when not given), or an RLlib one (sidecar
+    ``"backend": "rllib"``) as :class:`agents.rllib.RLlibPolicy`."""
     path = Path(path)
-    if algo is None:
-        side = path.with_suffix(".json")
-        algo = json.loads(side.read_text())["algo"] if side.exists() else "sac"
-    return _algo_class(algo).load(path, device="cpu")
+    side = path.with_suffix(".json")
+    info = json.loads(side.read_text()) if side.exists() else {}
+    if info.get("backend") == "rllib":  # trained by `train-agent --backend rllib` (agents.rllib)
+        from .rllib import RLlibPolicy
+
+        return RLlibPolicy.load(path)
+    return _algo_class(algo or info.get("algo", "sac")).load(path, device="cpu")
