@@ -56,7 +56,7 @@ def register_envs() -> list[str]:
     try:
         from ray.tune.registry import register_env
     except ImportError:
-        raise RuntimeError(_INSTALL) from None
+        raise ValueError(_INSTALL) from None
     names = sorted(k for k in gym.registry if k.startswith("road_env/"))
     for name in names:
         register_env(name, _gym_env(name))
@@ -128,7 +128,7 @@ def train_rllib(
     try:
         import ray
     except ImportError:
-        raise RuntimeError(_INSTALL) from None
+        raise ValueError(_INSTALL) from None
     if algo not in RLLIB_ALGOS:
         raise ValueError(f"unknown RLlib algorithm {algo!r}; choose one of {RLLIB_ALGOS}")
     out = Path(out).with_suffix(".zip")
@@ -197,7 +197,7 @@ class RLlibPolicy:
         try:
             from ray.rllib.core.rl_module.rl_module import RLModule
         except ImportError:
-            raise RuntimeError(_INSTALL) from None
+            raise ValueError(_INSTALL) from None
         with tempfile.TemporaryDirectory() as tmp:
             shutil.unpack_archive(str(path), tmp, "zip")
             module = RLModule.from_checkpoint(tmp)

@@ -237,8 +237,8 @@ def _pinned_call(fn: Callable[..., R], task: Any, star: bool) -> R:
 def _import_ray() -> Any:
     try:
         import ray
-    except ImportError:
-        raise RuntimeError(INSTALL_HINT) from None
+    except ImportError:  # a ValueError: --workers / --ray-address cannot be used in this installation
+        raise ValueError(INSTALL_HINT) from None
     return ray
 
 
@@ -307,11 +307,9 @@ def ordered_map(
 
     Raises
     ------
-    RuntimeError
-        Ray is needed and not installed (``pip install road-env[ray]``).
     ValueError
-        Bad ``workers`` / ``address``, or the cluster cannot be reached. A task's own exception is re-raised
-        as itself.
+        Bad ``workers`` / ``address`` / ``submit_order``, Ray needed and not installed (``pip install
+        road-env[ray]``), or the cluster cannot be reached. A task's own exception is re-raised as itself.
     """
     engine = Engine(workers, address)
     items: Sequence[Any] = list(tasks)
