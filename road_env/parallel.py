@@ -97,6 +97,7 @@ class Engine:
 
     def __exit__(self, *exc: object) -> None:
         if self._started and self._started.pop():
+            _POOLS.clear()
             _import_ray().shutdown()
 
     def map(
@@ -325,29 +326,54 @@ def ordered_map(
         if sorted(order) != list(range(len(items))):
             raise ValueError(f"submit_order must be a permutation of 0..{len(items) - 1}, got {order}")
         with engine:
-            return _ray_map(fn, items, star, bar, order)
+            return _ray_map(fn, items, star, bar, order, engine)
     finally:
         bar.close()
 
 
-def _ray_map(fn: Callable[..., R], items: Sequence[Any], star: bool, bar: Any, order: list[int]) -> list[R]:
+class _Worker:
+    """One Ray worker process (an actor: its per-process state, such as a :class:`SharedCache`'s local copies
+    and loaded models, lives as long as the engine)."""
+
+    def run(self, fn: Callable[..., Any], k: int, task: Any, star: bool) -> tuple[int, Any]:
+        return k, _pinned_call(fn, task, star)
+
+
+_POOLS: dict[Any, list[Any]] = {}  # Ray job id -> its worker actors
+
+
+def _workers(ray: Any, n: int | None) -> list[Any]:
+    """The worker actors of the current Ray session: ``n`` of them (None: one per CPU of the cluster)."""
+    job = ray.get_runtime_context().get_job_id()
+    if job not in _POOLS:
+        _POOLS.clear()  # actors of an earlier (shut down) session are gone
+        size = n if n is not None else max(1, int(ray.cluster_resources().get("CPU", 1)))
+        # locally the pool size is the limit (reserving no CPU leaves them to RLlib in the same session); on a
+        # cluster one CPU each spreads the workers over the nodes
+        cls = ray.remote(num_cpus=0 if n is not None else 1, max_restarts=0)(_Worker)
+        _POOLS[job] = [cls.remote() for _ in range(size)]
+    return _POOLS[job]
+
+
+def _ray_map(
+    fn: Callable[..., R], items: Sequence[Any], star: bool, bar: Any, order: list[int], engine: Engine
+) -> list[R]:
+    """The tasks on a fixed pool of worker actors (not one Ray task each: a task blocked on the shared memo
+    would lend its CPU to an extra worker process, which then imports everything again)."""
     ray = _import_ray()
-    remote = ray.remote(num_cpus=1, max_retries=0)(_pinned_call)
+    from ray.util import ActorPool
+
+    pool = ActorPool(_workers(ray, engine.workers if engine.address is None else None))
     fn_ref = ray.put(fn)  # shipped once (a partial may carry trained models), not once per task
-    refs: list[Any] = [None] * len(items)
     for k in order:
-        refs[k] = remote.remote(fn_ref, items[k], star)
-    results: dict[Any, Any] = {}
-    pending = list(refs)
+        pool.submit(lambda w, kt: w.run.remote(fn_ref, kt[0], kt[1], star), (k, items[k]))
+    results: dict[int, Any] = {}
     try:
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:  # get at once: a failed task stops the map instead of leaving the others waiting
-                results[ref] = ray.get(ref)
-            bar.update(len(done))
+        while pool.has_next():
+            k, value = pool.get_next_unordered()
+            results[k] = value
+            bar.update(1)
     except ray.exceptions.RayTaskError as exc:
-        for ref in pending:
-            ray.cancel(ref, force=True)
         cause = getattr(exc, "cause", None)
         raise (cause if isinstance(cause, BaseException) else exc.as_instanceof_cause()) from None
-    return [results[ref] for ref in refs]
+    return [results[k] for k in range(len(items))]
