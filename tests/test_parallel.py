@@ -130,7 +130,6 @@ def test_quick_evaluate_serial_equals_ray(ray_local):
     assert len(serial) > 20 and _same_rows(serial, par)
 
 
-@pytest.mark.slow
 def test_rllib_sac_smoke_run_evaluates_in_the_agents_table(ray_local, tmp_path):
     pytest.importorskip("ray.rllib")
     from agents.evaluate import evaluate
