@@ -140,12 +140,11 @@ def train_rllib(
         "residual_scale": residual_scale,
         **(env_kwargs or {}),
     }
-    from road_env.parallel import Engine
+    from road_env.parallel import connect
 
     t0 = time.perf_counter()
-    with Engine(workers=max(1, num_env_runners) + 1 if ray_address is None else 1, address=ray_address) as _e:
-        if not ray.is_initialized():  # serial engine (no runners, no address): RLlib still needs Ray
-            ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    started = connect(num_env_runners + 1, ray_address)  # the learner and each env runner take one CPU
+    try:
         register_envs()
         algorithm = _config(algo, task, seed, num_env_runners, fast).build_algo()
         steps = 0
@@ -155,9 +154,11 @@ def train_rllib(
         with tempfile.TemporaryDirectory() as tmp:
             algorithm.get_module().save_to_path(Path(tmp) / "module")
             with atomic_path(out, suffix=".zip") as dst:
-                base = shutil.make_archive(str(Path(tmp) / "policy"), "zip", Path(tmp) / "module")
-                shutil.move(base, dst)
+                shutil.move(shutil.make_archive(str(Path(tmp) / "policy"), "zip", Path(tmp) / "module"), dst)
         algorithm.stop()
+    finally:
+        if started:
+            ray.shutdown()
     record = {
         "file": out.name,
         "backend": "rllib",

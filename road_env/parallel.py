@@ -7,7 +7,8 @@ with ``address`` it connects to a running Ray cluster (``ray start --head`` on o
 --address HEAD:6379`` on the others; see ``docs/scaling.md``). Results come back in task order whatever order
 the workers finish in, so a task that depends only on its arguments (its seeds) gives the same numbers on any
 number of workers. Each worker runs its tasks with BLAS / OpenMP / torch pinned to one thread (one task per
-CPU). A progress bar advances as results arrive.
+CPU). A progress bar advances as results arrive. :class:`SharedCache` is a memo the workers share, so that a
+model several tasks need is trained once.
 
 >>> ordered_map(pow, [(2, 3), (3, 2)], star=True, progress=False)
 [8, 9]
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -32,12 +34,12 @@ __all__ = [
     "Engine",
     "SharedCache",
     "add_arguments",
+    "connect",
     "engine_from_args",
     "ordered_map",
     "ray_address",
 ]
 
-T = TypeVar("T")
 R = TypeVar("R")
 
 #: Environment variables that pin the numerical libraries of a worker to one thread.
@@ -92,7 +94,7 @@ class Engine:
 
     def __enter__(self) -> Engine:
         if not self.serial:
-            self._started.append(_connect(_import_ray(), self.workers, self.address))
+            self._started.append(connect(self.workers, self.address))
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -224,14 +226,9 @@ def _pinned_call(fn: Callable[..., R], task: Any, star: bool) -> R:
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        try:  # torch keeps its own pool; only touch it when the task brought torch in
-            import sys
-
-            torch = sys.modules.get("torch")
-            if torch is not None:
-                torch.set_num_threads(1)
-        except Exception:  # pragma: no cover - a torch without set_num_threads
-            pass
+        torch = sys.modules.get("torch")  # torch keeps its own pool; set it only when a task brought torch in
+        if torch is not None:
+            torch.set_num_threads(1)
         return fn(*task) if star else fn(task)
 
 
@@ -243,9 +240,10 @@ def _import_ray() -> Any:
     return ray
 
 
-def _connect(ray: Any, workers: int, address: str | None) -> bool:
-    """Start a local Ray instance of ``workers`` CPUs or join the cluster at ``address``; returns True when this
-    call started it (and so shuts it down afterwards)."""
+def connect(workers: int, address: str | None = None) -> bool:
+    """Start a local Ray instance of ``workers`` CPUs or join the cluster at ``address`` unless Ray is already
+    initialised; returns True when this call connected (the caller then calls ``ray.shutdown()``)."""
+    ray = _import_ray()
     if ray.is_initialized():
         return False
     try:
