@@ -122,7 +122,9 @@ def evaluate(
         return [
             _condition_row(name, *actors[name], cls, v, n_ep, seed0) for name in actors for cls, v in conds
         ]
-    tasks = [(str(policy_dir), name, cls, v, n_ep, seed0) for name in actors for cls, v in conds]
+    # the shipped policies: each worker's own installed copy; another folder: this path on every node
+    where = "" if Path(policy_dir).resolve() == POLICY_DIR.resolve() else str(Path(policy_dir).resolve())
+    tasks = [(where, name, cls, v, n_ep, seed0) for name in actors for cls, v in conds]
     return engine.map(_worker_row, tasks, star=True, desc="evaluate-agents")
 
 
@@ -144,9 +146,10 @@ _WORKER_ACTORS: dict[tuple[str, str], tuple[Any, dict[str, Any]]] = {}
 
 
 def _worker_row(policy_dir: str, name: str, cls: str, v: float, n_ep: int, seed0: int) -> dict[str, Any]:
-    """:func:`_condition_row` on a Ray worker, which loads each row's actor once (from the same files)."""
+    """:func:`_condition_row` on a Ray worker, which loads each row's actor once (from the same files;
+    ``policy_dir`` "" is :data:`POLICY_DIR` of the worker's installation)."""
     if (policy_dir, name) not in _WORKER_ACTORS:
-        _WORKER_ACTORS[policy_dir, name] = _actors(Path(policy_dir), [name])[name]
+        _WORKER_ACTORS[policy_dir, name] = _actors(Path(policy_dir or POLICY_DIR), [name])[name]
     return _condition_row(name, *_WORKER_ACTORS[policy_dir, name], cls, v, n_ep, seed0)
 
 
