@@ -59,7 +59,7 @@ def test_bad_engine_settings_and_missing_ray(monkeypatch):
         ordered_map(abs, [1, 2], workers=2, progress=False)
 
 
-def test_cli_bad_ray_address_is_one_line(capsys):
+def test_cli_bad_ray_address_is_one_line(capsys, tmp_path):
     from road_env.cli import main
 
     with pytest.raises(SystemExit) as exc:
@@ -67,6 +67,10 @@ def test_cli_bad_ray_address_is_one_line(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "'nohost' is not a Ray address" in err and "HOST:PORT" in err
+    out = str(tmp_path / "p.zip")
+    assert main(["train-agent", "--backend", "rllib", "--resume", "--out", out]) == 2  # before Ray starts
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "--resume, --set and --timesteps are SB3 only" in err
 
 
 @pytest.fixture(scope="module")
