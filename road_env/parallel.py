@@ -7,7 +7,7 @@ with ``address`` it connects to a running Ray cluster (``ray start --head`` on o
 --address HEAD:6379`` on the others; see ``docs/scaling.md``). Results come back in task order whatever order
 the workers finish in, so a task that depends only on its arguments (its seeds) gives the same numbers on any
 number of workers. Each worker runs its tasks with BLAS / OpenMP / torch pinned to one thread (one task per
-CPU). A progress bar advances as results arrive. :class:`SharedCache` is a memo the workers share, so that a
+CPU). A progress bar advances as results arrive. :class:`road_env.parallel_memo.SharedCache` is a memo the workers share, so that a
 model several tasks need is trained once.
 
 >>> ordered_map(pow, [(2, 3), (3, 2)], star=True, progress=False)
@@ -20,7 +20,6 @@ import argparse
 import os
 import re
 import sys
-import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -32,7 +31,6 @@ from road_env.cli_types import int_at_least
 __all__ = [
     "THREAD_VARS",
     "Engine",
-    "SharedCache",
     "add_arguments",
     "connect",
     "engine_from_args",
@@ -124,79 +122,14 @@ class Engine:
             submit_order=submit_order,
         )
 
-    def shared_cache(self) -> dict[Any, Any] | SharedCache:
-        """A memo for the tasks of this engine: a plain dict when serial, else a :class:`SharedCache` (call
-        inside ``with engine:``)."""
-        return {} if self.serial else SharedCache()
+    def shared_cache(self) -> Any:
+        """A memo for the tasks of this engine: a plain dict when serial, else a
+        :class:`road_env.parallel_memo.SharedCache` (call inside ``with engine:``)."""
+        if self.serial:
+            return {}
+        from road_env.parallel_memo import SharedCache
 
-
-class _Store:
-    """The Ray actor behind :class:`SharedCache`: values by key, and which keys a worker is computing."""
-
-    def __init__(self) -> None:
-        self.values: dict[Any, Any] = {}
-        self.claimed: set[Any] = set()
-
-    def claim(self, key: Any) -> tuple[str, Any]:
-        if key in self.values:
-            return "ready", self.values[key]
-        if key in self.claimed:
-            return "wait", None
-        self.claimed.add(key)
-        return "yours", None
-
-    def put(self, key: Any, value: Any) -> None:
-        self.values[key] = value
-
-
-_LOCAL: dict[str, dict[Any, Any]] = {}  # per worker process: the values it has already fetched or computed
-
-
-class SharedCache:
-    """A memo shared by the Ray workers of one :class:`Engine`, used like the dict of a ``key not in cache:
-    cache[key] = compute()`` memo: the first worker to miss a key computes it, a worker that misses a key
-    another one is computing waits for it, and every worker keeps what it has seen. When the computation is a
-    pure function of the key (seeded), the values are those of the serial run.
-    """
-
-    _POLL_S = 0.05
-
-    def __init__(self) -> None:
-        import uuid
-
-        ray = _import_ray()
-        self._id = uuid.uuid4().hex
-        self._store = ray.remote(num_cpus=0)(_Store).remote()
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {"_id": self._id, "_store": self._store}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-
-    @property
-    def _local(self) -> dict[Any, Any]:
-        return _LOCAL.setdefault(self._id, {})
-
-    def __contains__(self, key: Any) -> bool:
-        if key in self._local:
-            return True
-        ray = _import_ray()
-        while True:
-            state, value = ray.get(self._store.claim.remote(key))
-            if state == "ready":
-                self._local[key] = value
-                return True
-            if state == "yours":
-                return False
-            time.sleep(self._POLL_S)
-
-    def __getitem__(self, key: Any) -> Any:
-        return self._local[key]
-
-    def __setitem__(self, key: Any, value: Any) -> None:
-        self._local[key] = value
-        _import_ray().get(self._store.put.remote(key, value))
+        return SharedCache()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
