@@ -173,12 +173,28 @@ def _import_ray() -> Any:
     return ray
 
 
+def _check_reachable(address: str) -> None:
+    """Fail in seconds, in one line, when nothing listens at ``HOST:PORT`` (Ray itself retries for minutes)."""
+    import socket
+
+    host, port = address.removeprefix("ray://").rsplit(":", 1)
+    try:
+        socket.create_connection((host, int(port)), timeout=5.0).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ValueError(
+            f"cannot connect to the Ray cluster at {address!r}: {reason} (is `ray start --head` running there?)"
+        ) from None
+
+
 def connect(workers: int, address: str | None = None) -> bool:
     """Start a local Ray instance of ``workers`` CPUs or join the cluster at ``address`` unless Ray is already
     initialised; returns True when this call connected (the caller then calls ``ray.shutdown()``)."""
     ray = _import_ray()
     if ray.is_initialized():
         return False
+    if address not in (None, "auto"):
+        _check_reachable(address)
     try:
         if address is None:  # local workers inherit this process's environment (PYTHONPATH included)
             os.environ.update({k: v for k, v in THREAD_VARS.items() if k not in os.environ})

@@ -7,6 +7,7 @@ All Ray tests share one local Ray instance of 2 CPUs (module fixture): a start c
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 import subprocess
 import sys
@@ -54,6 +55,9 @@ def test_bad_engine_settings_and_missing_ray(monkeypatch):
         Engine(workers=1, address="not an address")
     with pytest.raises(ValueError, match="permutation"):
         ordered_map(abs, [1, 2], submit_order=[0, 0], workers=2, progress=False)
+    if importlib.util.find_spec("ray") is not None:  # nothing listens on port 1: one line, in seconds
+        with pytest.raises(ValueError, match=r"cannot connect to the Ray cluster at '127.0.0.1:1'"):
+            ordered_map(abs, [1, 2], address="127.0.0.1:1", progress=False)
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if it were not installed
     with pytest.raises(ValueError, match=r"pip install road-env\[ray\]"):
         ordered_map(abs, [1, 2], workers=2, progress=False)
