@@ -18,6 +18,8 @@ from road_env.cli_types import (
     output_folder,
     pair_of_floats,
 )
+from road_env.parallel import add_arguments as add_parallel_arguments
+from road_env.parallel import engine_from_args
 
 _JSON = output_file((".json",))
 _SPEED = float_in(0.0, 250.0, low_open=True, unit="km/h")
@@ -107,6 +109,7 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
         type=_JSON,
         help="add/replace this model's entry (file, command, training time, held-out figures) in INDEX",
     )
+    add_parallel_arguments(p)
 
 
 def _run_train(args: argparse.Namespace) -> int:
@@ -131,7 +134,7 @@ def _run_train(args: argparse.Namespace) -> int:
         block=args.block,
         speed_degree=args.speed_degree,
     )
-    est, info = train_estimator(cfg, args.out, resume=args.resume)
+    est, info = train_estimator(cfg, args.out, resume=args.resume, engine=engine_from_args(args))
     scores = held_out_scores(est, cfg)
     print(
         f"trained on {info['hours']:.2f} h ({info['n_records']} records) in {info['train_s']:.1f} s -> {args.out}"
@@ -277,6 +280,7 @@ def _configure_evaluate(p: argparse.ArgumentParser) -> None:
         type=_baselines,
         help="the trained baselines to run: narx,bp,arx (default: narx in --quick, all three else) or none",
     )
+    add_parallel_arguments(p)
 
 
 def _baselines(text: str) -> tuple[str, ...]:
@@ -311,6 +315,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         cars=args.cars,
         baselines=args.baselines,
         sensor_sets=args.sensor_sets,
+        engine=engine_from_args(args),
     )
     print(
         "P2 (deployable, causal 30 m band: forward-only high-pass of estimate and reference) and P3 (offline, "

@@ -31,9 +31,9 @@ def _shipped(kind: str, sensors: tuple[str, ...], lag: float) -> bool:
 class Models:
     """Trains (or loads) each model once and caches it."""
 
-    def __init__(self, quick: bool, seed: int, progress: bool) -> None:
+    def __init__(self, quick: bool, seed: int, progress: bool, cache: Any = None) -> None:
         self.quick, self.seed, self.progress = quick, seed, progress
-        self.cache: dict[Any, Any] = {}
+        self.cache: Any = {} if cache is None else cache  # a SharedCache on Ray workers
 
     def wiener(self, sensors, lag, vehicle=None, tag="nominal") -> WienerEstimator:
         key = ("wiener", sensors, lag, tag)
