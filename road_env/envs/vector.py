@@ -43,7 +43,7 @@ from gymnasium.vector.utils import batch_space
 from road_env.envs.config import EnvConfig
 from road_env.envs.episodes import sample_batch
 from road_env.envs.plant import Episode, Plant, blas_threads, mm
-from road_env.envs.prefetch import EpisodePrefetch
+from road_env.envs.prefetch import PREFETCH_MODES, EpisodePrefetch, prefetch_pool
 from road_env.validation import as_seed, check_memory, real_action
 
 __all__ = [
@@ -69,7 +69,11 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     in float32 (the semi-active, active and nonlinear modes ignore it): the product takes half the time (the step, without the next episodes' synthesis, about 20 %
     less for 1024 full cars), off the float64 step by < 1e-4 of each channel's RMS (tested; roads and noise
     unchanged, ``info["state"]`` and rewards still float64 arrays); the default ``"float64"`` agrees with the
-    single environment to rounding.
+    single environment to rounding. ``prefetch`` (:data:`road_env.envs.prefetch.PREFETCH_MODES`): how the next
+    episodes of a reset of every sub-environment are prepared while the current ones run — ``"thread"`` (the
+    default) on a background worker thread, ``"inline"`` a chunk at a time on the stepping thread, ``"off"``
+    by the autoreset itself; the episodes are the same, bit for bit, in all three. :meth:`close` stops the
+    worker thread.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -85,10 +89,13 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
         precision: str = "float64",
+        prefetch: str = "thread",
         **kwargs: Any,
     ) -> None:
         if precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
+        if prefetch not in PREFETCH_MODES:
+            raise ValueError(f"prefetch must be one of {list(PREFETCH_MODES)}, got {prefetch!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if self.MODEL is not None:
@@ -191,6 +198,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._started = False
         self._renderer: Any = None
         self._next: EpisodePrefetch | None = None
+        self.prefetch = prefetch
+        self._pool: Any = None  # the prefetch's worker thread (prefetch="thread"), made when first needed
 
     # ------------------------------------------------------------------ episodes
     def _start(self, idx: np.ndarray, options: dict[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -248,9 +257,12 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._X[idx] = x0
         self._k[idx] = 0
         self._split = blas_threads() > 1  # checked once an episode
-        if full:  # every sub-environment starts together: prepare their next episodes while they run
+        if full and self.prefetch != "off":  # every sub-environment starts together: prepare the next ones
             O = self._On if self._noisy else None
-            self._next = EpisodePrefetch(p, self._rngs, self._Qn, O, self.horizon)  # type: ignore[arg-type]
+            if self.prefetch == "thread" and self._pool is None:
+                self._pool = prefetch_pool()
+            pool = self._pool if self.prefetch == "thread" else None
+            self._next = EpisodePrefetch(p, self._rngs, self._Qn, O, self.horizon, pool)  # type: ignore[arg-type]
         return x0, obs0
 
     def _offset_at(self, k: int, idx: np.ndarray | slice) -> np.ndarray:
@@ -523,11 +535,24 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Release the renderer; the environment cannot step or reset after."""
+        """Stop the prefetch and its worker thread, release the renderer; the environment cannot step or reset
+        after."""
+        if self._next is not None:
+            self._next.discard()
+            self._next = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
         self._closed = True
+
+    def __getstate__(self) -> dict[str, Any]:
+        """A copy without the worker thread (the copy makes its own when it next prefetches)."""
+        state = self.__dict__.copy()
+        state["_pool"] = None
+        return state
 
 
 class FullCarVectorEnv(RoadVectorEnv):
