@@ -549,7 +549,10 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._closed = True
 
     def __getstate__(self) -> dict[str, Any]:
-        """A copy without the worker thread (the copy makes its own when it next prefetches)."""
+        """A copy without the worker thread (the copy makes its own when it next prefetches). The prefetch is
+        finished first, so that no buffer is copied while the worker writes it."""
+        if self._next is not None:
+            self._next.complete()
         state = self.__dict__.copy()
         state["_pool"] = None
         return state
