@@ -29,7 +29,7 @@ def _run(env, n_steps: int) -> list[np.ndarray]:
     out = []
     for _ in range(n_steps):
         obs, reward, term, trunc, info = env.step(zero)
-        out += [obs, reward, trunc, info["road"]]
+        out += [obs, reward, term, trunc, info["road"]]
     return out
 
 
@@ -103,5 +103,7 @@ def test_copies_made_while_the_worker_runs_continue_identically(clone):
 
 
 def test_bad_prefetch_names_the_choices():
-    with pytest.raises(ValueError, match=r"prefetch must be one of \['thread', 'inline', 'off'\], got 'fork'"):
+    with pytest.raises(
+        ValueError, match=r"prefetch must be one of \['thread', 'inline', 'off'\], got 'fork'"
+    ):
         gym.make_vec("road_env/FullCar-v0", num_envs=2, prefetch="fork")
