@@ -12,11 +12,15 @@
   The next episodes are prepared while stepping (:mod:`road_env.envs.prefetch`): ``vec_autoreset_step_s`` is
   the step that autoresets all 1024 and ``vec_max_step_s`` the longest other step of the episode (the steps
   that prepare a chunk of next episodes), best of ``repeat``.
+* ``vec_vs_cartpole_vec_inline``: the same as ``vec_vs_cartpole_vec`` with ``prefetch="inline"`` (the next
+  episodes prepared on the stepping thread instead of the default worker thread), the peer of the default
+  in the same process.
 * ``vec_vs_cartpole_vec_float32``: the same as ``vec_vs_cartpole_vec`` with ``precision="float32"`` (the passive
   step's product in float32, within 1e-4 of each channel's RMS of the float64 default).
 * ``*_median`` figures: the median of the ``repeat`` ratios (each ratio from one interleaved pair of runs);
   ``*_cpu`` figures: the same median with each run timed by its thread's CPU time (``time.thread_time``), so
   that time the scheduler gives to other processes on a shared machine counts for neither peer;
+  ``*_process_cpu``: the same with the process's CPU time (every thread, so the prefetch's worker counts);
   ``env_load_average_1min``: the machine's load when they were taken.
 * The same figures for the semi-active and active modes (``*_semi_active``, ``*_active``; their vector runs
   stay inside one episode).
@@ -54,23 +58,33 @@ def _single_rate(env: gym.Env, actions: list[Any], seed: int) -> float:
     return len(actions) / (time.perf_counter() - t0)
 
 
+def _settle(env: Any) -> None:
+    """Finish the car's pending prefetch (its worker thread) so that it does not run into the next timing."""
+    pending = getattr(env.unwrapped, "_next", None)
+    if pending is not None:
+        pending.complete()
+
+
 def _vector_rate(env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0) -> float:
     return _vector_rates(env, actions, n_steps, seed, warmup)[0]
 
 
 def _vector_rates(
     env: Any, actions: np.ndarray, n_steps: int, seed: int, warmup: int = 0
-) -> tuple[float, float]:
-    """Sub-environment steps per second of wall time and per second of this thread's CPU time."""
+) -> tuple[float, float, float]:
+    """Sub-environment steps per second of wall time, of this thread's CPU time and of the process's CPU time
+    (every thread: the prefetch's worker included)."""
     env.reset(seed=seed)
     for _ in range(warmup):
         env.step(actions)
     step = env.step
-    c0, t0 = time.thread_time(), time.perf_counter()
+    c0, p0, t0 = time.thread_time(), time.process_time(), time.perf_counter()
     for _ in range(n_steps):
         step(actions)
-    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-    return n_steps * env.num_envs / wall, n_steps * env.num_envs / max(cpu, 1e-9)
+    wall, cpu, proc = time.perf_counter() - t0, time.thread_time() - c0, time.process_time() - p0
+    _settle(env)
+    m = n_steps * env.num_envs
+    return m / wall, m / max(cpu, 1e-9), m / max(proc, 1e-9)
 
 
 def _step_latencies(env: Any, actions: np.ndarray, horizon: int, seed: int) -> tuple[float, float]:
@@ -82,6 +96,7 @@ def _step_latencies(env: Any, actions: np.ndarray, horizon: int, seed: int) -> t
         t0 = time.perf_counter()
         step(actions)
         times.append(time.perf_counter() - t0)
+    _settle(env)
     return max(times[:-1]), times[-1]
 
 
@@ -121,6 +136,7 @@ def bench_vec_vs_cartpole_vec(
     control: str = "passive",
     env_id: str = ENV_ID,
     precision: str = "float64",
+    prefetch: str = "thread",
 ) -> dict[str, float]:
     """Native vector env steps/s (sub-environment steps) of ``env_id`` and of CartPole-v1 at ``num_envs``.
 
@@ -133,6 +149,7 @@ def bench_vec_vs_cartpole_vec(
         vectorization_mode="vector_entry_point",
         control=control,
         precision=precision,
+        prefetch=prefetch,
     )
     rng = np.random.default_rng(0)
     cart_a = rng.integers(0, 2, num_envs)
@@ -142,17 +159,19 @@ def bench_vec_vs_cartpole_vec(
         else rng.uniform(-1, 1, car.action_space.shape).astype(np.float32)
     )
     inside = min(n_steps, 1000)
-    cart_r, car_r, car_step, car_reset, cpu_ratio = [], [], [], [], []
+    cart_r, car_r, car_step, car_reset, cpu_ratio, proc_ratio = [], [], [], [], [], []
     for r in range(repeat):
-        cart_wall, cart_cpu = _vector_rates(cart, cart_a, n_steps, r)
-        car_wall, car_cpu = _vector_rates(car, car_a, n_steps, r)
+        cart_wall, cart_cpu, cart_proc = _vector_rates(cart, cart_a, n_steps, r)
+        car_wall, car_cpu, car_proc = _vector_rates(car, car_a, n_steps, r)
         cart_r.append(cart_wall)
         car_r.append(car_wall)
         cpu_ratio.append(car_cpu / cart_cpu)
+        proc_ratio.append(car_proc / cart_proc)
         car_step.append(_vector_rate(car, car_a, inside, r, warmup=5))
         t0 = time.perf_counter()
         car.reset(seed=100 + r)
         car_reset.append(time.perf_counter() - t0)
+        _settle(car)
     horizon = car.unwrapped.horizon
     lat = [_step_latencies(car, car_a, horizon, 200 + r) for r in range(repeat)] if n_steps > horizon else []
     cart.close()
@@ -165,6 +184,7 @@ def bench_vec_vs_cartpole_vec(
         "vec_vs_cartpole_vec": max(car_r) / best_cart,
         "vec_vs_cartpole_vec_median": statistics.median(c / p for c, p in zip(car_r, cart_r, strict=True)),
         "vec_vs_cartpole_vec_cpu": statistics.median(cpu_ratio),
+        "vec_vs_cartpole_vec_process_cpu": statistics.median(proc_ratio),
         "vec_step_only_vs_cartpole_vec": max(car_step) / best_cart,
         "vec_reset_s": min(car_reset),
         **(
@@ -185,6 +205,9 @@ def run(quick: bool = False) -> dict[str, float]:
     out["vec_vs_cartpole_vec_float32"] = f32["vec_vs_cartpole_vec"]
     out["vec_vs_cartpole_vec_float32_median"] = f32["vec_vs_cartpole_vec_median"]
     out["vec_vs_cartpole_vec_float32_cpu"] = f32["vec_vs_cartpole_vec_cpu"]
+    inline = bench_vec_vs_cartpole_vec(1024, vec_steps, repeat, prefetch="inline")
+    for key in ("", "_median", "_cpu", "_process_cpu"):
+        out[f"vec_vs_cartpole_vec_inline{key}"] = inline[f"vec_vs_cartpole_vec{key}"]
     for control in ("semi_active", "active"):
         single = bench_env_vs_cartpole(steps // 5, repeat, control=control)
         vec = bench_vec_vs_cartpole_vec(1024, vec_steps // 3, repeat, control=control)

@@ -108,6 +108,8 @@ def test_bench_quick(tmp_path):
     keys = (
         "vec_vs_cartpole_vec",
         "vec_vs_cartpole_vec_cpu",
+        "vec_vs_cartpole_vec_process_cpu",
+        "vec_vs_cartpole_vec_inline",
         "vec_vs_cartpole_vec_float32",
         "env_vs_cartpole",
         "sim_samples_per_s",
