@@ -10,8 +10,9 @@ in another order). Sub-environments that reset together are sampled together
 own generator), written straight into the time-major road buffer (time, corner, sub-environment).
 
 When every sub-environment starts an episode together, their next episodes are drawn and synthesised while
-they run, a chunk of sub-environments every few dozen steps (:mod:`road_env.envs.prefetch`): the autoreset of a
-1024-car batch then costs about a millisecond instead of stalling the loop for the whole synthesis.
+they run (:mod:`road_env.envs.prefetch`): by default on a background worker thread, else (``prefetch="inline"``)
+a chunk of sub-environments every few dozen steps on the stepping thread. The autoreset of a 1024-car batch
+then costs about a millisecond instead of stalling the loop for the whole synthesis.
 
 While every sub-environment is at the same step and none resets (the usual case), the passive mode steps in
 feature-major form — one product ``[Mx Mq0 Mq1] [x; q_k; q_{k+1}]`` with the sub-environments along the
