@@ -11,8 +11,10 @@ for bit whichever way they are prepared (:data:`PREFETCH_MODES`):
 ``"thread"``
     on one background worker thread (a :class:`concurrent.futures.ThreadPoolExecutor` the environment owns),
     submitted right after the reset. NumPy's FFTs, random fills and array arithmetic release the GIL, so on a
-    machine with a free core the synthesis leaves the stepping thread. The worker may run ahead of the
-    schedule below, never behind it: a step that finds a due chunk not ready waits for the worker.
+    machine with a free core the synthesis leaves the stepping thread. The worker runs ahead of the schedule
+    below; a step that finds a due chunk the worker has not started prepares it itself. The synthesis calls
+    no BLAS (pocketfft and elementwise NumPy), so it does not touch the BLAS thread pool of the step's
+    product.
 ``"inline"``
     on the stepping thread, chunk ``c`` of ``n_chunks`` at step ``1 + c (horizon - 1) // n_chunks`` (about
     2 ms of work each for the full car).
@@ -26,6 +28,7 @@ reset draws exactly what it would have drawn without the prefetch.
 
 from __future__ import annotations
 
+import bisect
 import threading
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -52,7 +55,14 @@ def prefetch_pool() -> ThreadPoolExecutor:
 class EpisodePrefetch:
     """Next episodes of ``len(rngs)`` sub-environments, written into ``Q`` (T+1, n_c, n) and ``O`` (T+1, n,
     n_obs) (``O`` only with sensor noise) while the current episodes run for ``horizon`` steps; on ``pool``'s
-    worker thread if given, else on the caller's thread as :meth:`advance` is called."""
+    worker thread if given, else on the caller's thread as :meth:`advance` is called.
+
+    Each chunk draws only from its own sub-environments' generators and writes only their columns, so the
+    chunks are independent: whichever thread prepares a chunk, and in whatever order, the episodes are the
+    same. A chunk is claimed (under a lock) by exactly one thread. When a step finds a chunk due that the
+    worker has not claimed yet (the worker got no core: a loaded machine), the step prepares it itself, as
+    ``"inline"`` would, instead of waiting for the worker.
+    """
 
     def __init__(
         self,
@@ -65,18 +75,23 @@ class EpisodePrefetch:
     ) -> None:
         self.plant, self.rngs, self.Q, self.O = plant, list(rngs), Q, O
         n = len(self.rngs)
-        #: chunks not prepared yet; a chunk leaves the list once it is written
+        #: chunks nobody has claimed yet
         self.todo = [np.arange(c0, min(c0 + CHUNK, n)) for c0 in range(0, n, CHUNK)]
         span = max(horizon - 1, 1)
-        self.due = [1 + (c * span) // len(self.todo) for c in range(len(self.todo))]  # fixed, per chunk
+        self.due = [1 + (c * span) // len(self.todo) for c in range(len(self.todo))]  # step of chunk c
         self.saved: dict[int, object] = {}
         self.speed = np.zeros(n)
         self.gd = np.zeros(n)
         self.road_class = np.empty(n, dtype=object)
         self.const = np.zeros((n, plant.n_obs))
         self.noise_std = np.zeros((n, plant.n_obs))
-        self._cancel = threading.Event()
+        self._init_sync()
         self._future: Future[None] | None = pool.submit(self._run) if pool is not None else None
+
+    def _init_sync(self) -> None:
+        self._done = 0  # chunks written
+        self._cond = threading.Condition()  # guards todo, _done; notified when a chunk is written
+        self._cancel = threading.Event()
 
     def matches(self, rngs: Sequence[np.random.Generator | None]) -> bool:
         """Whether the sub-environments still hold the generators the prefetch draws from."""
@@ -84,42 +99,53 @@ class EpisodePrefetch:
 
     def advance(self, k: int) -> None:
         """Make sure the chunks due by step ``k`` of the current episodes are prepared."""
-        left = len(self.todo)  # one read: the worker only ever shortens the list
-        if left and k >= self.due[-left]:
-            if self._future is not None:
-                self._wait()
-            else:
-                while self.todo and k >= self.due[-len(self.todo)]:
-                    self._next_chunk()
+        due = self.due
+        if self._done < len(due) and k >= due[self._done]:  # rarely true when the worker runs ahead
+            self._until(bisect.bisect_right(due, k))
 
     def complete(self) -> EpisodePrefetch:
         """Prepare what is left (the autoreset came early) and return self."""
+        self._until(len(self.due))
         self._wait()
-        while self.todo:
-            self._next_chunk()
         return self
 
     def discard(self) -> None:
         """Stop (after the chunk in progress) and put every generator drawn from back in its state before."""
         self._cancel.set()
+        with self._cond:
+            self.todo.clear()
         self._wait()
         for i, state in self.saved.items():
             self.rngs[i].bit_generator.state = state
         self.saved.clear()
-        self.todo.clear()
+
+    def _until(self, needed: int) -> None:
+        """Return once ``needed`` chunks are written, preparing unclaimed ones on this thread."""
+        while True:
+            with self._cond:
+                if self._done >= needed:
+                    return
+                if not self.todo:  # the rest is in the worker's hands
+                    self._cond.wait_for(lambda: self._done >= needed)
+                    return
+                cols = self.todo.pop(0)
+            self._chunk(cols)
 
     def _wait(self) -> None:
-        """Wait for the worker (re-raising what it raised); afterwards everything runs on this thread."""
+        """Wait for the worker to stop (re-raising what it raised)."""
         future, self._future = self._future, None
         if future is not None:
             future.result()
 
     def _run(self) -> None:
-        while self.todo and not self._cancel.is_set():
-            self._next_chunk()
+        while not self._cancel.is_set():
+            with self._cond:
+                if not self.todo:
+                    return
+                cols = self.todo.pop(0)
+            self._chunk(cols)
 
-    def _next_chunk(self) -> None:
-        cols = self.todo[0]
+    def _chunk(self, cols: np.ndarray) -> None:
         rngs = [self.rngs[i] for i in cols]
         for i, g in zip(cols, rngs, strict=True):
             self.saved[int(i)] = g.bit_generator.state
@@ -128,17 +154,23 @@ class EpisodePrefetch:
         self.const[cols], self.noise_std[cols] = d.const, d.noise_std
         if self.O is not None:
             self.O[:, cols] = d.offset
-        self.todo.pop(0)
+        with self._cond:
+            self._done += 1
+            self._cond.notify_all()
 
     def __getstate__(self) -> dict[str, Any]:
         """A copy holds no worker: the prefetch is finished first (the copy and the original then agree)."""
+        if not self._cancel.is_set():
+            self.complete()
         self._wait()
-        while self.todo:
-            self._next_chunk()
         state = self.__dict__.copy()
-        del state["_cancel"]
+        for key in ("_cond", "_cancel", "_future"):
+            del state[key]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._cancel = threading.Event()
+        done = self._done
+        self._init_sync()
+        self._done = done
+        self._future = None
