@@ -86,10 +86,12 @@ class EpisodePrefetch:
         self.const = np.zeros((n, plant.n_obs))
         self.noise_std = np.zeros((n, plant.n_obs))
         self._init_sync()
+        self._stopped = pool is None
         self._future: Future[None] | None = pool.submit(self._run) if pool is not None else None
 
     def _init_sync(self) -> None:
         self._done = 0  # chunks written
+        self._stopped = False  # the worker has returned (or raised)
         self._cond = threading.Condition()  # guards todo, _done; notified when a chunk is written
         self._cancel = threading.Event()
 
@@ -110,11 +112,14 @@ class EpisodePrefetch:
         return self
 
     def discard(self) -> None:
-        """Stop (after the chunk in progress) and put every generator drawn from back in its state before."""
+        """Stop (after the chunk in progress) and put every generator drawn from back in its state before. What
+        the worker raised is dropped with its episodes (a reset that draws them again raises it again)."""
         self._cancel.set()
         with self._cond:
             self.todo.clear()
-        self._wait()
+        future, self._future = self._future, None
+        if future is not None:
+            future.exception()  # waits
         for i, state in self.saved.items():
             self.rngs[i].bit_generator.state = state
         self.saved.clear()
@@ -126,10 +131,14 @@ class EpisodePrefetch:
                 if self._done >= needed:
                     return
                 if not self.todo:  # the rest is in the worker's hands
-                    self._cond.wait_for(lambda: self._done >= needed)
-                    return
+                    self._cond.wait_for(lambda: self._done >= needed or self._stopped)
+                    if self._done >= needed:
+                        return
+                    break
                 cols = self.todo.pop(0)
             self._chunk(cols)
+        self._wait()  # the worker stopped short: re-raise what it raised
+        raise RuntimeError("the prefetch worker stopped before preparing every chunk")
 
     def _wait(self) -> None:
         """Wait for the worker to stop (re-raising what it raised)."""
@@ -138,12 +147,17 @@ class EpisodePrefetch:
             future.result()
 
     def _run(self) -> None:
-        while not self._cancel.is_set():
+        try:
+            while not self._cancel.is_set():
+                with self._cond:
+                    if not self.todo:
+                        return
+                    cols = self.todo.pop(0)
+                self._chunk(cols)
+        finally:
             with self._cond:
-                if not self.todo:
-                    return
-                cols = self.todo.pop(0)
-            self._chunk(cols)
+                self._stopped = True
+                self._cond.notify_all()
 
     def _chunk(self, cols: np.ndarray) -> None:
         rngs = [self.rngs[i] for i in cols]
@@ -172,5 +186,5 @@ class EpisodePrefetch:
         self.__dict__.update(state)
         done = self._done
         self._init_sync()
-        self._done = done
+        self._done, self._stopped = done, True
         self._future = None

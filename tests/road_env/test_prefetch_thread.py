@@ -102,6 +102,22 @@ def test_copies_made_while_the_worker_runs_continue_identically(clone):
         e.close()
 
 
+@pytest.mark.parametrize("mode", ["thread", "inline"])
+def test_a_failing_synthesis_raises_in_the_step_instead_of_hanging(mode, monkeypatch):
+    import road_env.envs.prefetch as prefetch
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    vec = gym.make_vec("road_env/QuarterCar-v0", num_envs=N, prefetch=mode, **KW).unwrapped
+    monkeypatch.setattr(prefetch, "sample_batch", boom)
+    vec.reset(seed=3)
+    with pytest.raises(RuntimeError, match="boom"):
+        _run(vec, 25)
+    monkeypatch.undo()
+    vec.close()
+
+
 def test_bad_prefetch_names_the_choices():
     with pytest.raises(
         ValueError, match=r"prefetch must be one of \['thread', 'inline', 'off'\], got 'fork'"
