@@ -508,25 +508,17 @@ class Plant:
         1e-7 relative."""
         if self._rms_interp is None:
             a, b = (math.log(v) for v in self.config.speed_range)
-            exact = None
             for n in (32, 64, 128):
                 u = 0.5 * (a + b) + 0.5 * (b - a) * np.cos(np.pi * (np.arange(n) + 0.5) / n)
                 values = channel_rms(self.model, self.phys_sensors, 1.0, np.exp(u), self.band)  # (n, n_ch)
-                self._rms_interp = (u, values)
                 probe = np.exp(0.5 * (u[:-1] + u[1:])[:: max(1, n // 8)])
                 exact = channel_rms(self.model, self.phys_sensors, 1.0, probe, self.band)
-                approx = np.array([self._interpolated_rms(v) for v in probe])
+                approx = np.array([_barycentric(u, values, v) for v in probe])
                 if np.max(np.abs(approx / exact - 1.0)) < 1e-7:
                     break
-        u, values = self._rms_interp
-        j = np.arange(u.size)
-        w = (-1.0) ** j * np.sin(np.pi * (j + 0.5) / u.size)  # weights of Chebyshev nodes of the first kind
-        diff = math.log(speed) - u
-        hit = np.flatnonzero(diff == 0)
-        if hit.size:
-            return values[hit[0]].copy()
-        c = w / diff
-        return (c @ values) / c.sum()
+            # set once, when final: the prefetch's worker thread may read it meanwhile
+            self._rms_interp = (u, values)
+        return _barycentric(*self._rms_interp, speed)
 
     def initial_state(self, q0: np.ndarray) -> np.ndarray:
         """Static equilibrium on the road under the wheels at t = 0 (as the batch simulation starts); with an
@@ -578,3 +570,16 @@ class Plant:
     def clip_obs(self, obs: np.ndarray) -> np.ndarray:
         """Clip float32 observations in place to the sensor ranges and return them."""
         return np.minimum(np.maximum(obs, self.obs_low, out=obs), self.obs_high, out=obs)
+
+
+def _barycentric(u: np.ndarray, values: np.ndarray, speed: float) -> np.ndarray:
+    """The barycentric interpolant through ``values`` at Chebyshev nodes (first kind) ``u`` [log m/s], at
+    ``speed`` [m/s]."""
+    j = np.arange(u.size)
+    w = (-1.0) ** j * np.sin(np.pi * (j + 0.5) / u.size)  # weights of Chebyshev nodes of the first kind
+    diff = math.log(speed) - u
+    hit = np.flatnonzero(diff == 0)
+    if hit.size:
+        return values[hit[0]].copy()
+    c = w / diff
+    return (c @ values) / c.sum()

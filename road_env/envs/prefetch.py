@@ -13,8 +13,8 @@ for bit whichever way they are prepared (:data:`PREFETCH_MODES`):
     submitted right after the reset. NumPy's FFTs, random fills and array arithmetic release the GIL, so on a
     machine with a free core the synthesis leaves the stepping thread. The worker runs ahead of the schedule
     below; a step that finds a due chunk the worker has not started prepares it itself. The synthesis calls
-    no BLAS (pocketfft and elementwise NumPy), so it does not touch the BLAS thread pool of the step's
-    product.
+    BLAS only for tiny products (the noise level's interpolation, far below OpenBLAS's threading threshold):
+    its FFTs are pocketfft's, the rest elementwise NumPy.
 ``"inline"``
     on the stepping thread, chunk ``c`` of ``n_chunks`` at step ``1 + c (horizon - 1) // n_chunks`` (about
     2 ms of work each for the full car).
