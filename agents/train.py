@@ -139,7 +139,9 @@ def train_agent(
 
         env_kwargs = {**ACTIVE_TRAIN_ENV, **(env_kwargs or {})}
         env = Monitor(make_agent_env(road, **env_kwargs))
+        reward_weights = dict(env.unwrapped.config.weights)  # the constrained reward's multipliers
     elif task == "semi-active":
+        reward_weights = None
         env = Monitor(
             make_task_env(
                 road,
@@ -188,6 +190,7 @@ def train_agent(
         "train_s": round(wall, 1),
         "hyperparams": {**hp_record, "policy": policy},
         "env_kwargs": env_kwargs or {},
+        **({"reward_weights": reward_weights} if reward_weights else {}),
         "command": command,
         "torch_threads": 1,
     }

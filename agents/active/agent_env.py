@@ -6,9 +6,12 @@
   always sets), not the force-compensated copy that feeds the estimator;
 * :class:`ActiveResidual` — the agent's action ``a`` ∈ [−1, 1]⁴ adds ``Δf = 1000 N·a`` per corner to the LQG's
   force, the sum clipped to ±2.5 kN; ``a = 0`` is the LQG;
-* :class:`agents.task.WkComfortReward` — reward ``−(Wk heave² + 0.16 pitch² + 0.40 roll² + 10·Σ(F_t/F_s)²/4 +
-  Σ(δ/0.1 m)²/4)``: the env's documented cost with the heave term Wk-weighted; tire load and travel enter as
-  fixed penalties (the env's default multipliers), their levels are reported beside passive in the table;
+* :class:`agents.task.WkComfortReward` — reward ``−(Wk heave² + 0.16 pitch² + 0.40 roll² + 4 w_tire²·Σ(F_t/F_s)²/4
+  + 4 w_travel²·Σ(δ/0.1 m)²/4)``: the preview LQ's cost (:mod:`agents.active.lq_preview`, without its tiny force
+  term) in the env's reward terms, whose tire and travel terms are means over the four corners, hence the factor
+  4. ``w_tire``, ``w_travel`` are the tuned Lagrange multipliers (:mod:`agents.active.tuning`) of the LQ with the
+  same information (:func:`constraint_reward_weights`), so the agent is held to passive tire load and travel like
+  its oracle (the env's default multipliers, 10 and 1, let a first set of agents use 6–9× the passive travel);
 * :class:`agents.task.ScaleObservation` — sensors by :data:`agents.task.SCALES`, road values by
   :data:`agents.task.ROAD_SCALE`, speed by 30 m/s.
 """
@@ -24,11 +27,19 @@ from ..task import ROAD_SCALE, SCALES, ScaleObservation, WkComfortReward
 from .env import MAX_FORCE_N, N_POINTS, make_active_env
 from .lqg import LQGController
 
-__all__ = ["RESIDUAL_FORCE_N", "ActiveResidual", "RawSensors", "make_agent_env"]
+__all__ = ["AGENT_LQ_ROW", "RESIDUAL_FORCE_N", "ActiveResidual", "RawSensors", "constraint_reward_weights",
+           "make_agent_env"]  # fmt: skip
 
 #: Force per unit agent action [N].
 RESIDUAL_FORCE_N = 1000.0
 _SPEED_SCALE = 30.0
+#: The LQ row of :mod:`agents.active.table` with the same road information as the agent, whose tuned
+#: tire/travel multipliers the agent's reward uses (no road: the LQG it corrects).
+AGENT_LQ_ROW: dict[str, str] = {
+    "none": "ctrl=lqg,road=none",
+    "estimated": "ctrl=lq,lag=0.0,preview=buffer,road=estimated",
+    "true": "ctrl=lq,lag=0.0,preview=buffer,road=true",
+}
 
 
 class RawSensors(gym.Wrapper):
@@ -78,8 +89,30 @@ class ActiveResidual(gym.Wrapper):
         return out
 
 
-def make_agent_env(road: str = "none", **kwargs: Any) -> gym.Env:
-    """The RL env of the active task with road information ``road`` (``"none"``, ``"estimated"``, ``"true"``)."""
+def constraint_reward_weights(road: str, speed_kmh: float) -> dict[str, float]:
+    """The env ``reward_weights`` that put the tuned tire/travel multipliers of :data:`AGENT_LQ_ROW` ``[road]``
+    at ``speed_kmh`` into the reward (module docstring): ``{"tire_load": 4 w_tire², "susp_travel": 4 w_travel²}``.
+    """
+    from .tuning import load_weights
+
+    if road not in AGENT_LQ_ROW:
+        raise ValueError(f"road must be one of {tuple(AGENT_LQ_ROW)}, got {road!r}")
+    w = load_weights(AGENT_LQ_ROW[road], float(speed_kmh))
+    return {"tire_load": 4.0 * w["tire"] ** 2, "susp_travel": 4.0 * w["travel"] ** 2}
+
+
+def make_agent_env(road: str = "none", *, constrained: bool = True, **kwargs: Any) -> gym.Env:
+    """The RL env of the active task with road information ``road`` (``"none"``, ``"estimated"``, ``"true"``).
+
+    ``constrained``: the reward carries the tuned tire/travel multipliers (:func:`constraint_reward_weights`, at
+    the single ``speed_kmh`` given; default 60 km/h); ``False`` keeps the env's default weights. An explicit
+    ``reward_weights`` keyword overrides both.
+    """
+    if constrained and "reward_weights" not in kwargs:
+        speed = kwargs.get("speed_kmh", 60.0)
+        if not isinstance(speed, int | float):
+            raise ValueError(f"constrained reward needs one speed_kmh, got {speed!r}; pass reward_weights")
+        kwargs["reward_weights"] = constraint_reward_weights(road, float(speed))
     env = make_active_env(road, **kwargs)
     env = ActiveResidual(RawSensors(env))
     n_s = len(SCALES)

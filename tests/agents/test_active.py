@@ -118,6 +118,39 @@ def test_zero_residual_is_the_lqg():
     assert a == pytest.approx(b, rel=1e-9)
 
 
+def _mean_terms(env, action, seed=1000, steps=200):
+    env.reset(seed=seed)
+    total: dict[str, float] = {}
+    for _ in range(steps):
+        info = env.step(np.full(4, action, np.float32))[4]
+        for k, v in info["reward_terms"].items():
+            total[k] = total.get(k, 0.0) + v / steps
+    return total
+
+
+def test_agent_reward_penalises_travel_with_the_tuned_multipliers():
+    """The agent's reward carries the LQ row's Lagrange multipliers: on the same trajectory its travel term is
+    4·w_travel² times the env default's, and at the LQG's (passive-level) travel it outweighs Wk heave, so the
+    agent cannot buy comfort with travel. With the env's default weights the travel term is ~1e-3 of the reward
+    and the second assertion fails."""
+    from agents.active.agent_env import AGENT_LQ_ROW, make_agent_env
+    from agents.active.tuning import load_weights
+
+    for road in ("none", "estimated"):
+        w = load_weights(AGENT_LQ_ROW[road], 60.0)
+        tuned = _mean_terms(make_agent_env(road, duration_s=3.0), 0.0)
+        default = _mean_terms(make_agent_env(road, constrained=False, duration_s=3.0), 0.0)
+        assert tuned["heave_acc"] == pytest.approx(default["heave_acc"], rel=1e-9)  # same trajectory
+        assert tuned["susp_travel"] == pytest.approx(4 * w["travel"] ** 2 * default["susp_travel"], rel=1e-9)
+        assert tuned["susp_travel"] > 2.0 * tuned["heave_acc"]
+    # a residual that pushes the suspension (1 kN on all corners) costs more in the constrained reward
+    env, env0 = make_agent_env("none", duration_s=3.0), make_agent_env("none", constrained=False, duration_s=3.0)
+    cost = lambda e, a: sum(_mean_terms(e, a).values())  # noqa: E731
+    assert cost(env, 1.0) - cost(env, 0.0) > 10 * (cost(env0, 1.0) - cost(env0, 0.0))
+    with pytest.raises(ValueError, match="one speed_kmh"):
+        make_agent_env("none", speed_kmh=(30.0, 60.0))
+
+
 def test_preview_error_and_shuffle_wrappers():
     from agents.active.env import PreviewError, ShuffledPreview
 
