@@ -144,7 +144,10 @@ def test_agent_reward_penalises_travel_with_the_tuned_multipliers():
         assert tuned["susp_travel"] == pytest.approx(4 * w["travel"] ** 2 * default["susp_travel"], rel=1e-9)
         assert tuned["susp_travel"] > 2.0 * tuned["heave_acc"]
     # a residual that pushes the suspension (1 kN on all corners) costs more in the constrained reward
-    env, env0 = make_agent_env("none", duration_s=3.0), make_agent_env("none", constrained=False, duration_s=3.0)
+    env, env0 = (
+        make_agent_env("none", duration_s=3.0),
+        make_agent_env("none", constrained=False, duration_s=3.0),
+    )
     cost = lambda e, a: sum(_mean_terms(e, a).values())  # noqa: E731
     assert cost(env, 1.0) - cost(env, 0.0) > 10 * (cost(env0, 1.0) - cost(env0, 0.0))
     with pytest.raises(ValueError, match="one speed_kmh"):
