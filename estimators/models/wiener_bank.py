@@ -151,13 +151,18 @@ class WienerBankEstimator(RoadEstimator):
                 "predict_batch needs equal-length records as one (n_records, T, n_sensors) array"
             )
         u = np.stack(us)
-        wts = blend_weights(np.log(running_rms(u[:, :, self._col], self._a)), self.centers_)
-        est = sum(wts[..., b] * f.stream_batch(u) for b, f in enumerate(self.filters_))
+        est = self.stream_batch(u)
         T, L, W = u.shape[1], self.lag_steps_, self.filters_[0].n_taps_
         out = np.full((u.shape[0], T), np.nan)
         out[:, : T - L] = est[:, L:]
         out[:, : max(0, W - 1 - L)] = np.nan
         return out
+
+    def stream_batch(self, u: np.ndarray) -> np.ndarray:
+        """The blended estimate at every input sample ``k`` (of the road at ``k − L``), zero input before the
+        record (as the stepper): ``u`` (n, T, n_sensors) -> (n, T)."""
+        wts = blend_weights(np.log(running_rms(u[:, :, self._col], self._a)), self.centers_)
+        return sum(wts[..., b] * f.stream_batch(u) for b, f in enumerate(self.filters_))
 
     def stepper(self, n_envs: int = 1) -> Any:
         """The bank step by step (:class:`~estimators.streaming.bank.BankStepper`)."""

@@ -1,0 +1,173 @@
+"""Issue 13 follow-up: variants of the neural residual, measured on the held-out grid of ``docs/neural.md``.
+
+Not part of the package: an experiment script. It simulates the shipped neural estimator's training records once
+(:func:`estimators.training.residual.training_data`, the default :class:`ResidualTrainConfig`, 1 h per car) and
+the held-out records of ``road-env evaluate --cars CAR --speeds 60,100 --noises 0.05 --sensor-set S`` (the same
+test streams: tag ``2 · class_index + speed_index + 1``, 3 records of 60 s), caches both under ``--cache``, then
+trains one variant at a time and prints the causal band R per class, speed and car next to the shipped kinds:
+
+* ``bank_base``: the residual on top of the bank's blended output instead of the global linear filter;
+* ``bank_gate``: the same, the residual multiplied by ``Σ softplus(a_i) · |shape_i|`` (the running skewness and
+  excess kurtosis features: zero for a linear car on a Gaussian road);
+* ``bank_base_e40``: ``bank_base`` with 40 epochs.
+
+Usage::
+
+    PYTHONPATH=. python scripts/neural_variants.py --variants bank_base,bank_gate --json /tmp/nv/out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from estimators.defaults import default_estimator
+from estimators.evaluation.datasets import chunk_seed, simulate_records
+from estimators.evaluation.metrics import score_record
+from estimators.models.neural_residual import NeuralResidualEstimator
+from estimators.models.tcn import ResidualTCN
+from estimators.models.wiener_bank import WienerBankEstimator
+from estimators.training.residual import ResidualTrainConfig, _linear_settings, base_filter, training_data
+
+CLASSES = ("A", "B", "C", "D", "E")
+SPEEDS = (60.0, 100.0)
+CARS = ("linear", "nonlinear")
+
+
+class BankBaseResidual(NeuralResidualEstimator):
+    """The neural residual on top of a fitted bank (``bank_``) instead of the global linear filter."""
+
+    bank_: WienerBankEstimator
+    gated: bool = False
+
+    def _linear_stream(self, u: np.ndarray) -> np.ndarray:
+        return self.bank_.stream_batch(u)
+
+    def _new_net(self) -> ResidualTCN:
+        torch.manual_seed(int(self.random_state))
+        n_acc = len(self._acc_cols)
+        shape = list(range(2 * (n_acc + 1), 2 * (n_acc + 1) + 2 * n_acc))
+        cls = GatedTCN if self.gated else ResidualTCN
+        args = (self._n_features(), int(self.channels), int(self.n_layers), int(self.kernel_size))
+        return GatedTCN(*args, shape_idx=shape) if cls is GatedTCN else ResidualTCN(*args)
+
+
+class GatedTCN(ResidualTCN):
+    """TCN residual times a non-negative gate that is zero where the shape features are zero."""
+
+    def __init__(self, n_features, channels, n_layers, kernel_size, shape_idx) -> None:
+        super().__init__(n_features, channels, n_layers, kernel_size)
+        self.shape_idx = list(shape_idx)
+        self.gate = nn.Parameter(torch.zeros(len(self.shape_idx)))
+
+    def forward(self, f: torch.Tensor) -> torch.Tensor:
+        g = (nn.functional.softplus(self.gate)[None, :, None] * f[:, self.shape_idx].abs()).sum(1)
+        return super().forward(f) * g
+
+
+def held_out(sensors, cache: Path):
+    path = cache / f"eval_{'-'.join(sensors)}.npz"
+    if path.exists():
+        return dict(np.load(path))
+    out = {}
+    for car in CARS:
+        for ci, cls in enumerate(CLASSES):
+            if cls == "A":
+                continue
+            for vi, v in enumerate(SPEEDS):
+                tag = 2 * ci + vi + 1  # road-env evaluate's tag with --speeds 60,100 --noises 0.05, one set
+                rec = simulate_records(
+                    np.random.default_rng(chunk_seed(0, "test", tag)),
+                    3,
+                    sensors=sensors,
+                    road_classes=cls,
+                    speeds_kmh=v,
+                    noise=0.05,
+                    duration_s=60.0,
+                    dt=0.01,
+                    vehicle="nonlinear" if car == "nonlinear" else None,
+                )
+                out[f"{car}_{cls}_{int(v)}_u"], out[f"{car}_{cls}_{int(v)}_y"] = rec.u, rec.y
+    np.savez(path, **out)
+    return out
+
+
+def score(est, ev) -> dict[str, float]:
+    res = {}
+    for car in CARS:
+        for cls in CLASSES[1:]:
+            for v in SPEEDS:
+                k = f"{car}_{cls}_{int(v)}"
+                pred = est.predict_batch(ev[k + "_u"])
+                r = [
+                    score_record(p, y, dt=0.01, speed=v / 3.6, causal=True)["r_band"]
+                    for p, y in zip(pred, ev[k + "_y"], strict=True)
+                ]
+                res[k] = float(np.mean(r))
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sensors", default="heave_acc,roll_acc,pitch_acc")
+    ap.add_argument("--variants", default="bank_base,bank_gate")
+    ap.add_argument("--cache", default="/tmp/nv")
+    ap.add_argument("--json", default="/tmp/nv/out.json")
+    a = ap.parse_args()
+    sensors = tuple(a.sensors.split(","))
+    cache = Path(a.cache)
+    cache.mkdir(parents=True, exist_ok=True)
+    cfg = ResidualTrainConfig(sensors=sensors)
+    tpath = cache / f"train_{'-'.join(sensors)}.npz"
+    t0 = time.perf_counter()
+    if not tpath.exists():
+        u, y, v = training_data(cfg, sensors, progress=False)
+        np.savez(tpath, u=u, y=y, v=v)
+    d = np.load(tpath)
+    u, y, v = d["u"], d["y"], d["v"]
+    print(f"training data {u.shape} in {time.perf_counter() - t0:.0f} s", flush=True)
+    ev = held_out(sensors, cache)
+    print(f"held-out records ready at {time.perf_counter() - t0:.0f} s", flush=True)
+    out = json.loads(Path(a.json).read_text()) if Path(a.json).exists() else {}
+    for kind in ("wiener", "bank", "neural"):
+        if kind not in out:
+            out[kind] = {"scores": score(default_estimator(sensors, 0.0, kind=kind), ev)}
+    bank = default_estimator(sensors, 0.0, kind="bank")
+    base = base_filter(sensors, 0.0)
+    for name in a.variants.split(","):
+        t1 = time.perf_counter()
+        est = BankBaseResidual(
+            sensors=sensors,
+            lag_s=0.0,
+            linear=_linear_settings(base),
+            channels=cfg.channels,
+            n_layers=cfg.n_layers,
+            epochs=40 if name.endswith("e40") else cfg.epochs,
+            batch_size=cfg.batch_size,
+            learning_rate=cfg.learning_rate,
+            random_state=cfg.seed,
+        )
+        est.bank_, est.gated = bank, name == "bank_gate"
+        est.fit(u, y, v, base=base)
+        out[name] = {
+            "scores": score(est, ev),
+            "loss_curve": est.loss_curve_,
+            "train_s": time.perf_counter() - t1,
+        }
+        print(name, json.dumps(out[name]), flush=True)
+        Path(a.json).write_text(json.dumps(out, indent=1))
+    Path(a.json).write_text(json.dumps(out, indent=1))
+    kinds = list(out)
+    print("car class km/h " + " ".join(kinds))
+    for k in out["wiener"]["scores"]:
+        print(k, " ".join(f"{out[n]['scores'][k]:.3f}" for n in kinds))
+
+
+if __name__ == "__main__":
+    main()
