@@ -9,6 +9,8 @@ trains one variant at a time and prints the causal band R per class, speed and c
 * ``bank_base``: the residual on top of the bank's blended output instead of the global linear filter;
 * ``bank_gate``: the same, the residual multiplied by ``Σ softplus(a_i) · |shape_i|`` (the running skewness and
   excess kurtosis features: zero for a linear car on a Gaussian road);
+* ``gate_mix``: the global filter plus ``g · (bank − global + s_w · r)``, ``g`` a bounded gate on the shape
+  features (:class:`GatedMixResidual`: exactly the global filter where the car looks linear);
 * ``bank_base_e40``: ``bank_base`` with 40 epochs.
 
 Usage::
@@ -69,6 +71,42 @@ class GatedTCN(ResidualTCN):
     def forward(self, f: torch.Tensor) -> torch.Tensor:
         g = (nn.functional.softplus(self.gate)[None, :, None] * f[:, self.shape_idx].abs()).sum(1)
         return super().forward(f) * g
+
+
+class GatedMixResidual(BankBaseResidual):
+    """The global linear filter plus a gated blend towards the bank and a residual::
+
+        ŷ = w + g · (b − w + s_w · r),    g = tanh(Σ softplus(a_i) · |shape_i|) ∈ [0, 1)
+
+    ``g`` is zero where the running skewness / kurtosis features are zero (a linear car on a Gaussian road: the
+    estimate is then exactly the global filter); ``(b − w) / s_w`` is the network's last feature."""
+
+    def _linear_stream(self, u: np.ndarray) -> np.ndarray:
+        return self.linear_.stream_batch(u)
+
+    def _n_features(self) -> int:
+        return super()._n_features() + 1
+
+    def _features(self, u, w):
+        f, s_w, logs = super()._features(u, w)
+        d = np.clip((self.bank_.stream_batch(u) - w) / s_w, -8.0, 8.0)
+        return np.concatenate([f, d[:, None]], axis=1), s_w, logs
+
+    def _new_net(self) -> ResidualTCN:
+        torch.manual_seed(int(self.random_state))
+        n_acc = len(self._acc_cols)
+        shape = list(range(2 * (n_acc + 1), 2 * (n_acc + 1) + 2 * n_acc))
+        return MixTCN(
+            self._n_features(), int(self.channels), int(self.n_layers), int(self.kernel_size), shape
+        )
+
+
+class MixTCN(GatedTCN):
+    """``g · (d + r)`` with ``d`` the last feature and ``g`` the bounded gate of :class:`GatedMixResidual`."""
+
+    def forward(self, f: torch.Tensor) -> torch.Tensor:
+        g = torch.tanh((nn.functional.softplus(self.gate)[None, :, None] * f[:, self.shape_idx].abs()).sum(1))
+        return g * (f[:, -1] + ResidualTCN.forward(self, f))
 
 
 def held_out(sensors, cache: Path):
@@ -142,7 +180,7 @@ def main() -> None:
     base = base_filter(sensors, 0.0)
     for name in a.variants.split(","):
         t1 = time.perf_counter()
-        est = BankBaseResidual(
+        est = (GatedMixResidual if name == "gate_mix" else BankBaseResidual)(
             sensors=sensors,
             lag_s=0.0,
             linear=_linear_settings(base),
