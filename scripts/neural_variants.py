@@ -35,7 +35,13 @@ from estimators.evaluation.metrics import score_record
 from estimators.models.neural_residual import NeuralResidualEstimator
 from estimators.models.tcn import ResidualTCN
 from estimators.models.wiener_bank import WienerBankEstimator
-from estimators.training.residual import ResidualTrainConfig, _linear_settings, base_filter, training_data
+from estimators.training.residual import (
+    ResidualTrainConfig,
+    _linear_settings,
+    base_filter,
+    train_bank,
+    training_data,
+)
 
 CLASSES = ("A", "B", "C", "D", "E")
 SPEEDS = (60.0, 100.0)
@@ -157,12 +163,15 @@ def main() -> None:
     ap.add_argument("--variants", default="bank_base,bank_gate")
     ap.add_argument("--cache", default="/tmp/nv")
     ap.add_argument("--json", default="/tmp/nv/out.json")
+    ap.add_argument("--hours-nonlinear", type=float, default=1.0, help="nonlinear-car training hours [h]")
     a = ap.parse_args()
     sensors = tuple(a.sensors.split(","))
     cache = Path(a.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    cfg = ResidualTrainConfig(sensors=sensors)
-    tpath = cache / f"train_{'-'.join(sensors)}.npz"
+    cfg = ResidualTrainConfig(sensors=sensors, hours_nonlinear=a.hours_nonlinear)
+    more = a.hours_nonlinear != 1.0
+    tag = f"_nl{a.hours_nonlinear:g}" if more else ""
+    tpath = cache / f"train_{'-'.join(sensors)}{tag}.npz"
     t0 = time.perf_counter()
     if not tpath.exists():
         u, y, v = training_data(cfg, sensors, progress=False)
@@ -178,9 +187,12 @@ def main() -> None:
             out[kind] = {"scores": score(default_estimator(sensors, 0.0, kind=kind), ev)}
     bank = default_estimator(sensors, 0.0, kind="bank")
     base = base_filter(sensors, 0.0)
+    if more:  # the bank refitted on the same (larger) data, as the shipped one was on the shipped data
+        bank = train_bank(cfg, data=(u, y, v), progress=False)[0]
+        out["bank" + tag] = {"scores": score(bank, ev)}
     for name in a.variants.split(","):
         t1 = time.perf_counter()
-        est = (GatedMixResidual if name == "gate_mix" else BankBaseResidual)(
+        est = (GatedMixResidual if name.startswith("gate_mix") else BankBaseResidual)(
             sensors=sensors,
             lag_s=0.0,
             linear=_linear_settings(base),
@@ -191,14 +203,14 @@ def main() -> None:
             learning_rate=cfg.learning_rate,
             random_state=cfg.seed,
         )
-        est.bank_, est.gated = bank, name == "bank_gate"
+        est.bank_, est.gated = bank, name.startswith("bank_gate")
         est.fit(u, y, v, base=base)
-        out[name] = {
+        out[name + tag] = {
             "scores": score(est, ev),
             "loss_curve": est.loss_curve_,
             "train_s": time.perf_counter() - t1,
         }
-        print(name, json.dumps(out[name]), flush=True)
+        print(name + tag, json.dumps(out[name + tag]), flush=True)
         Path(a.json).write_text(json.dumps(out, indent=1))
     Path(a.json).write_text(json.dumps(out, indent=1))
     kinds = list(out)
