@@ -32,6 +32,7 @@ from torch import nn
 from estimators.defaults import default_estimator
 from estimators.evaluation.datasets import chunk_seed, simulate_records
 from estimators.evaluation.metrics import score_record
+from estimators.evaluation.selection import held_out_mix
 from estimators.models.neural_residual import NeuralResidualEstimator
 from estimators.models.tcn import ResidualTCN
 from estimators.models.wiener_bank import WienerBankEstimator
@@ -163,6 +164,9 @@ def main() -> None:
     ap.add_argument("--variants", default="bank_base,bank_gate")
     ap.add_argument("--cache", default="/tmp/nv")
     ap.add_argument("--json", default="/tmp/nv/out.json")
+    ap.add_argument(
+        "--mix", action="store_true", help="also score on road-env measure-defaults' held-out mix"
+    )
     ap.add_argument("--hours-nonlinear", type=float, default=1.0, help="nonlinear-car training hours [h]")
     a = ap.parse_args()
     sensors = tuple(a.sensors.split(","))
@@ -185,6 +189,8 @@ def main() -> None:
     for kind in ("wiener", "bank", "neural"):
         if kind not in out:
             out[kind] = {"scores": score(default_estimator(sensors, 0.0, kind=kind), ev)}
+        if a.mix and "mix" not in out[kind]:
+            out[kind]["mix"] = held_out_mix(default_estimator(sensors, 0.0, kind=kind))
     bank = default_estimator(sensors, 0.0, kind="bank")
     base = base_filter(sensors, 0.0)
     if more:  # the bank refitted on the same (larger) data, as the shipped one was on the shipped data
@@ -210,6 +216,8 @@ def main() -> None:
             "loss_curve": est.loss_curve_,
             "train_s": time.perf_counter() - t1,
         }
+        if a.mix:
+            out[name + tag]["mix"] = held_out_mix(est)
         print(name + tag, json.dumps(out[name + tag]), flush=True)
         Path(a.json).write_text(json.dumps(out, indent=1))
     Path(a.json).write_text(json.dumps(out, indent=1))
