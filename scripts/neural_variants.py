@@ -196,6 +196,8 @@ def main() -> None:
     if more:  # the bank refitted on the same (larger) data, as the shipped one was on the shipped data
         bank = train_bank(cfg, data=(u, y, v), progress=False)[0]
         out["bank" + tag] = {"scores": score(bank, ev)}
+        if a.mix:
+            out["bank" + tag]["mix"] = held_out_mix(bank)
     for name in a.variants.split(","):
         t1 = time.perf_counter()
         est = (GatedMixResidual if name.startswith("gate_mix") else BankBaseResidual)(
