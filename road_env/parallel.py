@@ -158,11 +158,16 @@ def _pinned_call(fn: Callable[..., R], task: Any, star: bool) -> R:
     """Run one task with the numerical libraries on one thread (what every worker does)."""
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1):
-        torch = sys.modules.get("torch")  # torch keeps its own pool; set it only when a task brought torch in
-        if torch is not None:
-            torch.set_num_threads(1)
-        return fn(*task) if star else fn(task)
+    torch = sys.modules.get("torch")  # torch keeps its own pool; set it only where torch is already loaded
+    before = torch.get_num_threads() if torch is not None else None
+    try:
+        with threadpool_limits(limits=1):
+            if torch is not None:
+                torch.set_num_threads(1)
+            return fn(*task) if star else fn(task)
+    finally:  # the serial loop runs in the caller's process: give it its threads back
+        if torch is not None and before is not None:
+            torch.set_num_threads(before)
 
 
 def _import_ray() -> Any:
@@ -265,8 +270,8 @@ def ordered_map(
     try:
         if engine.serial:
             out = []
-            for t in items:
-                out.append(fn(*t) if star else fn(t))
+            for t in items:  # pinned like a worker, so the sums are the same bit for bit
+                out.append(_pinned_call(fn, t, star))
                 bar.update(1)
             return out
         order = list(range(len(items))) if submit_order is None else list(submit_order)

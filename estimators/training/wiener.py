@@ -244,11 +244,8 @@ def train_estimator(
                 return None, {"chunks_done": i, "train_s": time.perf_counter() - t0}
             n_block = min(step, cfg.n_chunks - i, *(() if stop_after is None else (stop_after - ran,)))
             block = range(i, i + n_block)
-            parts = (
-                [chunk_stats(cfg, i)]
-                if engine.serial
-                else engine.map(chunk_stats, [(cfg, j) for j in block], star=True, progress=False)
-            )
+            # serial or on Ray, each chunk runs pinned to one thread, so the sums agree bit for bit
+            parts = engine.map(chunk_stats, [(cfg, j) for j in block], star=True, progress=False)
             for part in parts:
                 _add_stats(stats, part)
             i += n_block
