@@ -36,7 +36,7 @@ from estimators.band import highpass_time
 from .base import RoadEstimator, check_sensors, torch_single_thread
 from .records import restore_form
 from .tcn import ResidualTCN, band_loss
-from .wiener import SPEED_CENTER, SPEED_HALF_RANGE, WienerEstimator
+from .wiener import SPEED_CENTER, SPEED_HALF_RANGE, WienerEstimator, linear_part
 from .wiener_bank import running_mean, running_rms
 
 __all__ = ["NeuralResidualEstimator", "ResidualTCN"]
@@ -129,17 +129,7 @@ class NeuralResidualEstimator(RoadEstimator):
 
     def make_linear(self) -> WienerEstimator:
         """An unfitted linear part with this estimator's sensors, lag, dt and ``linear`` settings."""
-        extra = dict(self.linear or {})
-        bad = sorted(set(extra) & {"sensors", "lag_s", "dt"})
-        if bad:
-            raise ValueError(f"linear must not set {bad}: they are this estimator's own settings")
-        valid = set(WienerEstimator._get_param_names())
-        unknown = sorted(set(extra) - valid)
-        if unknown:
-            raise ValueError(
-                f"unknown linear settings {unknown}; valid: {sorted(valid - {'sensors', 'lag_s', 'dt'})}"
-            )
-        return WienerEstimator(sensors=tuple(self.sensors), lag_s=self.lag_s, dt=self.dt, **extra)
+        return linear_part(self.sensors, self.lag_s, self.dt, self.linear)
 
     @property
     def _acc_cols(self) -> list[int]:

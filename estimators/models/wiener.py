@@ -380,3 +380,18 @@ class WienerEstimator(RoadEstimator):
         self.coef_ = self._check_shape("coef", coef, shape)
         self.n_taps_ = lay.n_taps
         self.n_train_samples_ = float(meta["n_train_samples"])
+
+
+def linear_part(sensors, lag_s: float, dt, settings: dict[str, Any] | None) -> WienerEstimator:
+    """An unfitted :class:`WienerEstimator` with an owner's ``sensors``, ``lag_s`` and ``dt`` and its ``linear``
+    ``settings`` (the other keyword arguments; the owners are the bank and the neural estimator)."""
+    extra = dict(settings or {})
+    own = {"sensors", "lag_s", "dt"}
+    bad = sorted(set(extra) & own)
+    if bad:
+        raise ValueError(f"linear must not set {bad}: they are this estimator's own settings")
+    valid = set(WienerEstimator._get_param_names()) - own
+    unknown = sorted(set(extra) - valid)
+    if unknown:
+        raise ValueError(f"unknown linear settings {unknown}; valid: {sorted(valid)}")
+    return WienerEstimator(sensors=tuple(sensors), lag_s=lag_s, dt=dt, **extra)

@@ -19,7 +19,7 @@ import torch
 
 from .base import RoadEstimator, check_sensors
 from .records import restore_form
-from .wiener import WienerEstimator
+from .wiener import WienerEstimator, linear_part
 
 __all__ = ["WienerBankEstimator", "blend_weights", "running_mean", "running_rms"]
 
@@ -99,11 +99,7 @@ class WienerBankEstimator(RoadEstimator):
 
     def make_linear(self) -> WienerEstimator:
         """An unfitted filter of the bank."""
-        extra = dict(self.linear or {})
-        bad = sorted(set(extra) & {"sensors", "lag_s", "dt"})
-        if bad:
-            raise ValueError(f"linear must not set {bad}: they are this estimator's own settings")
-        return WienerEstimator(sensors=tuple(self.sensors), lag_s=self.lag_s, dt=self.dt, **extra)
+        return linear_part(self.sensors, self.lag_s, self.dt, self.linear)
 
     @property
     def _col(self) -> int:
