@@ -165,9 +165,10 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--task",
         default="semi-active",
-        choices=TASKS,
+        choices=(*TASKS, "class-schedule"),
         help="semi-active: the semi-active agents table (default); active-preview: the active-suspension "
-        "preview ablation (docs/active_preview.md)",
+        "preview ablation; class-schedule: skyhook with the gain of the estimated road class on the linear "
+        "and the nonlinear car (docs/active_preview.md)",
     )
     p.add_argument("--quick", action="store_true", help="1 episode per condition, short sweep (CI)")
     p.add_argument(
@@ -193,11 +194,29 @@ def _run_active_table(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_class_table(args: argparse.Namespace) -> int:
+    from road_env.cli import write_json_atomic
+
+    from .class_schedule_table import class_schedule_table, format_rows
+
+    t0 = time.perf_counter()
+    result = class_schedule_table(quick=args.quick)
+    print(format_rows(result))
+    for car, g in result["gains"].items():
+        print(f"{car} car: per-class c_sky {g['per_class']} N·s/m, one gain {g['fixed']:g} N·s/m")
+    print(f"\n({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_json_atomic(args.json, {"task": "class-schedule", **result})
+    return 0
+
+
 def _run_eval(args: argparse.Namespace) -> int:
     from .evaluate import POLICY_DIR, evaluate, summarize, write_rows
 
     if args.task == "active-preview":
         return _run_active_table(args)
+    if args.task == "class-schedule":
+        return _run_class_table(args)
     t0 = time.perf_counter()
     rows = evaluate(
         quick=args.quick,

@@ -24,10 +24,26 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
-__all__ = ["REFERENCE_CUTOFF_M", "highpass_distance", "highpass_time", "reference_power_gain"]
+__all__ = ["REFERENCE_CUTOFF_M", "highpass_distance", "highpass_sos", "highpass_time", "reference_power_gain"]
 
 #: Cutoff wavelength of the reference high-pass [m].
 REFERENCE_CUTOFF_M = 30.0
+
+
+def highpass_sos(dx: float, cutoff_wavelength_m: float = REFERENCE_CUTOFF_M, order: int = 2) -> np.ndarray:
+    """Second-order sections of the reference high-pass for samples ``dx`` [m] apart (streaming users run it
+    with ``scipy.signal.sosfilt(..., zi=...)``; :func:`highpass_distance` filters whole signals)."""
+    if not dx > 0.0 or not cutoff_wavelength_m > 0.0:
+        raise ValueError(
+            f"dx [m] and cutoff_wavelength_m [m] must be positive, got {dx}, {cutoff_wavelength_m}"
+        )
+    fs = 1.0 / dx
+    fc = 1.0 / cutoff_wavelength_m
+    if fc >= 0.5 * fs:
+        raise ValueError(
+            f"cutoff {fc} cycles/m is above the Nyquist frequency {0.5 * fs} cycles/m of dx={dx} m"
+        )
+    return scipy.signal.butter(order, fc, btype="highpass", fs=fs, output="sos")
 
 
 def highpass_distance(
@@ -61,17 +77,7 @@ def highpass_distance(
     -------
     ndarray, same shape as ``y``
     """
-    if not dx > 0.0 or not cutoff_wavelength_m > 0.0:
-        raise ValueError(
-            f"dx [m] and cutoff_wavelength_m [m] must be positive, got {dx}, {cutoff_wavelength_m}"
-        )
-    fs = 1.0 / dx
-    fc = 1.0 / cutoff_wavelength_m
-    if fc >= 0.5 * fs:
-        raise ValueError(
-            f"cutoff {fc} cycles/m is above the Nyquist frequency {0.5 * fs} cycles/m of dx={dx} m"
-        )
-    sos = scipy.signal.butter(order, fc, btype="highpass", fs=fs, output="sos")
+    sos = highpass_sos(dx, cutoff_wavelength_m, order)
     x = np.asarray(y, dtype=np.float64)
     if causal:
         return scipy.signal.sosfilt(sos, x, axis=-1)

@@ -53,14 +53,15 @@ def active_metrics(
     actor: Any, env: Any, seed: int, options: dict[str, Any] | None = None
 ) -> dict[str, float]:
     """One episode: Wk RMS heave [m/s²], RMS pitch and roll acceleration [rad/s²], RMS dynamic tire load /
-    static, RMS suspension travel [m] (after :data:`~agents.rollout.WARMUP_S`)."""
+    static, RMS suspension travel [m] (after :data:`~agents.rollout.WARMUP_S`); on the nonlinear car also the
+    fraction of samples with a corner on its jounce bumper (``info["jounce_bumper"]``)."""
     base = env.unwrapped
     model, dt = base.plant.model, base.plant.dt
     w_tire = base.config.weights["tire_load"]
     D = np.asarray(model.D)
     obs, info = env.reset(seed=seed, options=options)
     actor.reset()
-    heave, pitch, roll, tire, defl = [], [], [], [], []
+    heave, pitch, roll, tire, defl, bump = [], [], [], [], [], []
     done = False
     while not done:
         obs, _, term, trunc, info = env.step(actor.act(obs, info))
@@ -71,12 +72,16 @@ def active_metrics(
         pitch.append(raw[2])
         tire.append(info["reward_terms"]["tire_load"] / w_tire)
         defl.append(D @ info["state"][: model.n_dof])
+        if "jounce_bumper" in info:
+            bump.append(bool(np.any(info["jounce_bumper"])))
     k0 = round(WARMUP_S / dt)
     defl_a = np.asarray(defl)[k0:]
+    extra = {"bumper_fraction": float(np.mean(bump[k0:]))} if bump else {}
     return {
         "wk_rms_heave": wk_rms(np.asarray(heave), dt, WARMUP_S),
         "rms_pitch_acc": float(np.sqrt(np.mean(np.square(pitch[k0:])))),
         "rms_roll_acc": float(np.sqrt(np.mean(np.square(roll[k0:])))),
         "rel_dyn_tire_load": float(np.sqrt(np.mean(tire[k0:]))),
         "rms_travel_m": float(np.sqrt(np.mean(defl_a**2))),
+        **extra,
     }
