@@ -32,6 +32,7 @@ __all__ = [
     "load_hyperparams",
     "load_policy",
     "train_agent",
+    "zero_residual_init",
 ]
 
 CONFIG_DIR = Path(__file__).with_name("config")
@@ -42,7 +43,8 @@ ACTIVE_TRAIN_ENV: dict[str, Any] = {"road_class": ("B", "C"), "speed_kmh": 60.0,
 
 
 def load_hyperparams(algo: str, env_id: str = ENV_ID, overrides: dict[str, Any] | None = None) -> dict:
-    """Hyperparameters of ``algo`` for ``env_id`` from ``agents/config/<algo>.yaml`` (plus ``overrides``)."""
+    """Hyperparameters of ``algo`` for ``env_id`` (an env id, or the task name ``"active-preview"``) from
+    ``agents/config/<algo>.yaml`` (plus ``overrides``)."""
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}; choose one of {ALGOS}")
     table = yaml.safe_load((CONFIG_DIR / f"{algo}.yaml").read_text())
@@ -93,6 +95,38 @@ def _callback(total: int, ckpt: Path, every: int, progress: bool, algo: str):
     return _CB()
 
 
+def _selection_record(selector: Any, every: Any) -> dict[str, Any]:
+    """What :func:`agents.validation.best_on_validation` kept, for the sidecar."""
+    return {
+        "every": int(every),
+        "seeds": list(selector.env_seeds),
+        "best_step": selector.best_step,
+        "history": selector.history,
+    }
+
+
+def zero_residual_init(model: Any, algo: str, log_std: float) -> None:
+    """Start the policy at a zero action: the mean head's weights and bias set to zero and the log standard
+    deviation to ``log_std``. For a residual on a base controller (the active task's LQG) the untrained agent then
+    *is* the base controller (deterministic prediction exactly zero) and explores around it with a small noise,
+    instead of starting as a random force that the critic must first learn to undo.
+    """
+    with torch.no_grad():
+        if algo == "sac":
+            mu, ls = model.actor.mu, model.actor.log_std
+            mu.weight.zero_()
+            mu.bias.zero_()
+            ls.weight.zero_()
+            ls.bias.fill_(float(log_std))
+        elif algo == "ppo":
+            net = model.policy.action_net
+            net.weight.zero_()
+            net.bias.zero_()
+            model.policy.log_std.fill_(float(log_std))
+        else:
+            raise ValueError(f"unknown algorithm {algo!r}; choose one of {ALGOS}")
+
+
 def save_checkpoint(model: Any, ckpt: Path, algo: str) -> None:
     """Atomic checkpoint: model (and SAC replay buffer)."""
     if algo == "sac":
@@ -129,17 +163,28 @@ def train_agent(
     if out.suffix != ".zip":
         out = out.with_suffix(".zip")
     ckpt = out.with_name(out.stem + ".ckpt.zip")
-    hp = load_hyperparams(algo, ENV_ID, overrides)
+    hp = load_hyperparams(algo, "active-preview" if task == "active-preview" else ENV_ID, overrides)
+    zero_init = hp.pop("zero_init_log_std", None)  # ours, not an SB3 keyword (zero_residual_init)
+    lagrangian = hp.pop("lagrangian_step", None)  # ours: agents.active.lagrangian (active task)
+    select_every = hp.pop("select_every", None)  # ours: agents.validation (active task)
     total = int(timesteps if timesteps is not None else hp.pop("n_timesteps"))
     hp.pop("n_timesteps", None)
     policy = hp.pop("policy", "MlpPolicy")
     hp_record = copy.deepcopy(hp)  # SB3 edits policy_kwargs in place
+    selector = None
     if task == "active-preview":  # the active task: a residual on the LQG (agents.active.agent_env)
         from .active.agent_env import make_agent_env
 
         env_kwargs = {**ACTIVE_TRAIN_ENV, **(env_kwargs or {})}
+        if lagrangian is not None:
+            env_kwargs.setdefault("lagrangian_step", float(lagrangian))
         env = Monitor(make_agent_env(road, **env_kwargs))
         reward_weights = dict(env.unwrapped.config.weights)  # the constrained reward's multipliers
+        if select_every:
+            from .validation import best_on_validation
+
+            val_kwargs = {k: v for k, v in env_kwargs.items() if k != "lagrangian_step"}
+            selector = best_on_validation(lambda: make_agent_env(road, **val_kwargs), int(select_every))
     elif task == "semi-active":
         reward_weights = None
         env = Monitor(
@@ -166,14 +211,15 @@ def train_agent(
         reset_num = False
     else:
         model = cls(policy, env, seed=seed, device="cpu", verbose=0, **hp)
+        if zero_init is not None:
+            zero_residual_init(model, algo, zero_init)
         reset_num = True
     remaining = max(0, total - model.num_timesteps)
     if remaining:
-        model.learn(
-            remaining,
-            callback=_callback(total, ckpt, checkpoint_every, progress, algo),
-            reset_num_timesteps=reset_num,
-        )
+        callbacks = [_callback(total, ckpt, checkpoint_every, progress, algo)]
+        if selector is not None:  # last: at the end it puts the best validated weights back
+            callbacks.append(selector)
+        model.learn(remaining, callback=callbacks, reset_num_timesteps=reset_num)
     wall = time.perf_counter() - t0
     _atomic(model.save, out)
     record = {
@@ -188,9 +234,14 @@ def train_agent(
         "seed": seed,
         "timesteps": int(model.num_timesteps),
         "train_s": round(wall, 1),
-        "hyperparams": {**hp_record, "policy": policy},
+        "hyperparams": {
+            **hp_record,
+            "policy": policy,
+            **({"zero_init_log_std": zero_init} if zero_init is not None else {}),
+        },
         "env_kwargs": env_kwargs or {},
         **({"reward_weights": reward_weights} if reward_weights else {}),
+        **({"selection": _selection_record(selector, select_every)} if selector is not None else {}),
         "command": command,
         "torch_threads": 1,
     }

@@ -61,6 +61,7 @@ def _spec(ctrl: str, road: str = "none", **kw: Any) -> Spec:
 NOW = _spec("lq", preview="none")
 TRUE = _spec("lq", "true", preview="buffer", lag=0.0)
 EST = _spec("lq", "estimated", preview="buffer", lag=0.0)
+SHUFFLED = _spec("lq", "estimated", preview="buffer", shuffle=True)
 
 
 def cases(quick: bool = False) -> list[tuple[str, float, Spec, Spec | None]]:
@@ -77,8 +78,7 @@ def cases(quick: bool = False) -> list[tuple[str, float, Spec, Spec | None]]:
             (f"estimated preview, lag {lag:g} s", 60.0, est, _spec("lq", "true", preview="buffer", lag=lag))
         )
     rows.append(("true preview", 60.0, TRUE, TRUE))
-    rows.append(("shuffled buffer", 60.0, _spec("lq", "estimated", preview="buffer", shuffle=True),
-                 _spec("lq", "true", preview="buffer", shuffle=True)))  # fmt: skip
+    rows.append(("shuffled buffer", 60.0, SHUFFLED, _spec("lq", "true", preview="buffer", shuffle=True)))
     if quick:
         return rows
     for e in (1.0, 2.0, 4.0):
@@ -174,8 +174,11 @@ def agent_rows(
     if max_per_group is not None:
         groups = {k: v[:max_per_group] for k, v in groups.items()}
     rows = []
-    for (algo, road), files in groups.items():
-        env = make_agent_env(road, road_class="B", speed_kmh=60.0, duration_s=duration_s)
+    variants = [(algo, road, False) for algo, road in groups]
+    variants += [(algo, road, True) for algo, road in groups if road == "estimated"]  # timing check
+    for algo, road, shuffle in variants:
+        files = groups[algo, road]
+        env = make_agent_env(road, road_class="B", speed_kmh=60.0, duration_s=duration_s, shuffle=shuffle)
         per = []
         for f in files:
             actor = PolicyActor(load_policy(f, algo))
@@ -183,12 +186,14 @@ def agent_rows(
             per.append({k: float(np.mean([m[k] for m in ms])) for k in ms[0]})
         mean = {k: float(np.mean([m[k] for m in per])) for k in per[0]}
         spread = float(np.std([m["wk_rms_heave"] for m in per], ddof=1)) if len(per) > 1 else 0.0
+        spec = SHUFFLED if shuffle else _AGENT_ORACLE[road]
         rows.append({
-            "row": f"{algo.upper()} residual on LQG, road {road} ({len(files)} training seeds)",
+            "row": f"{algo.upper()} residual on LQG, road {road}{', buffer shuffled' if shuffle else ''} "
+                   f"({len(files)} training seeds)",
             "speed_kmh": 60.0,
             **{k: round(x, 5) for k, x in mean.items()},
             "wk_spread": round(spread, 5),
-            "oracle_wk_rms_heave": None if oracle is None else round(oracle(_AGENT_ORACLE[road]), 5),
+            "oracle_wk_rms_heave": None if oracle is None else round(oracle(spec), 5),
             "policies": [f.name for f in files],
         })  # fmt: skip
     return rows

@@ -13,3 +13,21 @@ road_env/FullCar-v0:
   policy_kwargs:
     net_arch: [64, 64]
     log_std_init: -1.0
+# The active-preview task (agents.active.agent_env): a residual force on the LQG, started at zero
+# (zero_init_log_std: the policy's mean head zeroed, log std set; agents.train.zero_residual_init), and the
+# best policy on validation roads kept (select_every: steps between evaluations; agents.validation).
+active-preview:
+  n_timesteps: 150000
+  select_every: 6000
+  policy: MlpPolicy
+  n_steps: 2000
+  batch_size: 250
+  n_epochs: 10
+  learning_rate: 0.0001
+  gamma: 0.98
+  gae_lambda: 0.9
+  clip_range: 0.1
+  ent_coef: 0.0
+  zero_init_log_std: -2.0
+  policy_kwargs:
+    net_arch: [64, 64]

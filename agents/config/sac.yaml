@@ -13,3 +13,22 @@ road_env/FullCar-v0:
   ent_coef: auto
   policy_kwargs:
     net_arch: [64, 64]
+# The active-preview task (agents.active.agent_env): a residual force on the LQG, started at zero
+# (zero_init_log_std: the policy's mean head zeroed, log std set; agents.train.zero_residual_init), and the
+# best policy on validation roads kept (select_every: steps between evaluations; agents.validation).
+active-preview:
+  n_timesteps: 60000
+  select_every: 4000
+  policy: MlpPolicy
+  learning_rate: 0.0003
+  buffer_size: 200000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.98
+  tau: 0.01
+  train_freq: 2
+  gradient_steps: 1
+  ent_coef: auto
+  zero_init_log_std: -2.5
+  policy_kwargs:
+    net_arch: [64, 64]

@@ -107,15 +107,23 @@ def test_short_active_training_saves_loads_predicts(tmp_path):
     assert a1.shape == (len(obs), 4) and (np.abs(a1) <= 1).all()
 
 
-def test_zero_residual_is_the_lqg():
-    from agents.active.agent_env import make_agent_env
+def test_zero_residual_is_the_tables_lqg():
+    """The agent's zero action is the table's "no road" LQG, with that row's tuned multipliers (an untuned LQG has
+    another travel: the assertion fails against ``LQGController(base)``)."""
+    from agents.active.agent_env import BASE_LQ_ROW, make_agent_env
+    from agents.active.tuning import load_weights
 
-    env = make_agent_env("none", duration_s=3.0)
-    zero = type("Zero", (), {"reset": lambda self: None, "act": lambda self, o, i: np.zeros(4, np.float32)})()
-    base = make_active_env("none", duration_s=3.0)
-    a = active_metrics(zero, env, 1000)
-    b = active_metrics(LQGController(base), base, 1000)
-    assert a == pytest.approx(b, rel=1e-9)
+    for road in ("none", "estimated"):
+        env = make_agent_env(road, duration_s=3.0)
+        zero = type(
+            "Zero", (), {"reset": lambda self: None, "act": lambda self, o, i: np.zeros(4, np.float32)}
+        )()
+        base = make_active_env("none", duration_s=3.0)
+        a = active_metrics(zero, env, 1000)
+        b = active_metrics(LQGController(base, weights=load_weights(BASE_LQ_ROW, 60.0)), base, 1000)
+        assert a == pytest.approx(b, rel=1e-9)
+        untuned = active_metrics(LQGController(base), base, 1000)
+        assert a["rms_travel_m"] != pytest.approx(untuned["rms_travel_m"], rel=0.02)
 
 
 def _mean_terms(env, action, seed=1000, steps=200):
@@ -174,3 +182,81 @@ def test_preview_error_and_shuffle_wrappers():
             past = np.array(hist[: k + 1 - 50 + 1])
             assert np.any(np.all(np.isclose(past, os_[n_s : n_s + 32], atol=1e-7), axis=1))
     assert 1e-3 < np.std(diffs) < 3e-3
+
+
+def _lagrangian(env):
+    from agents.active.lagrangian import LagrangianConstraints
+
+    while not isinstance(env, LagrangianConstraints):
+        env = env.env
+    return env
+
+
+def test_lagrangian_reference_is_the_passive_car_and_multipliers_follow_the_excess():
+    """The passive reference of an episode equals the passive controller's RMS tire load and travel on the same
+    road (independent: the active env driven by zero force); a policy that spends travel raises the travel
+    multiplier, the LQG (tuned to passive) leaves it within a few %."""
+    from agents.active.agent_env import make_agent_env
+
+    env = make_agent_env("true", duration_s=5.0, lagrangian_step=0.5)
+    lag = _lagrangian(env)
+    base = make_active_env("none", duration_s=5.0)
+    passive = active_metrics(PassiveActor(), base, 1000)
+    env.reset(seed=1000)
+    assert np.sqrt(lag._ref["tire_load"]) == pytest.approx(passive["rel_dyn_tire_load"], rel=0.03)
+    assert 0.1 * np.sqrt(lag._ref["susp_travel"]) == pytest.approx(passive["rms_travel_m"], rel=0.03)
+    rng = np.random.default_rng(0)
+    out = {}
+    for sd in (0.0, 0.5):
+        env.reset(seed=1000)
+        lam0 = dict(lag.lam)
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(rng.normal(0.0, sd, 4).astype(np.float32))
+            done = term or trunc
+        out[sd] = info["lagrangian"]["ratios"]["susp_travel"], lag.lam["susp_travel"] / lam0["susp_travel"]
+    assert abs(out[0.0][0] - 1) < 0.1 and abs(out[0.0][1] - 1) < 0.05
+    assert out[0.5][0] > 1.5 and out[0.5][1] > 1.2
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_untrained_active_agent_is_the_lqg(tmp_path, algo):
+    """zero_residual_init: before any update the deterministic policy outputs exactly zero, i.e. the LQG."""
+    from agents.active.agent_env import make_agent_env
+    from agents.train import load_policy, train_agent
+
+    out = tmp_path / f"{algo}.zip"
+    over = {"learning_starts": 10_000} if algo == "sac" else {"n_steps": 64, "batch_size": 32, "n_epochs": 1,
+                                                                "learning_rate": 0.0}  # fmt: skip
+    train_agent(out, task="active-preview", road="none", algo=algo, seed=0, timesteps=64, progress=False,
+                overrides=over, env_kwargs={"duration_s": 1.0})  # fmt: skip
+    env = make_agent_env("none", duration_s=1.0)
+    obs, _ = env.reset(seed=3)
+    a = load_policy(out, algo).predict(np.stack([obs, obs + 0.5]), deterministic=True)[0]
+    np.testing.assert_array_equal(a, np.zeros_like(a))
+
+
+def test_selection_keeps_the_best_validated_policy(tmp_path):
+    """With a learning rate that wrecks the actor, the policy kept is the best one on the validation roads: its
+    return is the best in the recorded history, and it is the untrained zero residual (the LQG) when the history
+    says step 0 won."""
+    from agents.active.agent_env import make_agent_env
+    from agents.train import ACTIVE_TRAIN_ENV, load_policy, train_agent
+    from agents.validation import episode_return
+
+    out = tmp_path / "sac.zip"
+    over = {"learning_starts": 50, "learning_rate": 0.3, "batch_size": 32, "select_every": 150}
+    rec = train_agent(out, task="active-preview", road="none", algo="sac", seed=0, timesteps=450, progress=False,
+                      overrides=over, env_kwargs={"duration_s": 1.0})  # fmt: skip
+    sel = rec["selection"]
+    steps = [h[0] for h in sel["history"]]
+    assert steps[0] == 0 and len(steps) >= 4
+    best = max(sel["history"], key=lambda h: h[1])
+    assert sel["best_step"] == best[0]
+    model = load_policy(out, "sac")
+    env = make_agent_env("none", **{**ACTIVE_TRAIN_ENV, "duration_s": 1.0})  # the validation env
+    score = np.mean([episode_return(model, env, s) for s in sel["seeds"]])
+    assert score == pytest.approx(best[1], rel=1e-6, abs=1e-9)
+    if sel["best_step"] == 0:
+        obs, _ = env.reset(seed=3)
+        np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], np.zeros(4, np.float32))
