@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import yaml
 
@@ -95,6 +96,24 @@ def _callback(total: int, ckpt: Path, every: int, progress: bool, algo: str):
     return _CB()
 
 
+#: Seeds of the teacher's episodes: 20000 + 100·seed + i (disjoint from training streams 0–4, validation 500–503
+#: and the held-out evaluation 1000–1004).
+BC_SEED_BASE = 20000
+
+
+def _imitate(model: Any, algo: str, road: str, episodes: int, seed: int, env_kwargs: dict) -> dict[str, Any]:
+    """Clone the preview LQ into the actor before training (:mod:`agents.active.imitation`)."""
+    from .active.imitation import clone_into_sac, teacher_rollouts
+
+    if algo != "sac":
+        raise ValueError(f"bc_episodes is implemented for SAC only, got algo={algo!r}")
+    seeds = [BC_SEED_BASE + 100 * seed + i for i in range(episodes)]
+    obs, act = teacher_rollouts(road, seeds, env_kwargs)
+    losses = clone_into_sac(model, obs, act, seed=seed)
+    return {"episodes": episodes, "seeds": seeds, "samples": len(obs), "loss_first_last": [losses[0], losses[-1]],
+            "target_ms": float(np.mean(act**2))}  # fmt: skip
+
+
 def _selection_record(selector: Any, every: Any) -> dict[str, Any]:
     """What :func:`agents.validation.best_on_validation` kept, for the sidecar."""
     return {
@@ -167,6 +186,10 @@ def train_agent(
     zero_init = hp.pop("zero_init_log_std", None)  # ours, not an SB3 keyword (zero_residual_init)
     lagrangian = hp.pop("lagrangian_step", None)  # ours: agents.active.lagrangian (active task)
     select_every = hp.pop("select_every", None)  # ours: agents.validation (active task)
+    bc_episodes = hp.pop(
+        "bc_episodes", None
+    )  # ours: agents.active.imitation (active task, SAC, with a preview)
+    imitation: dict[str, Any] | None = None
     total = int(timesteps if timesteps is not None else hp.pop("n_timesteps"))
     hp.pop("n_timesteps", None)
     policy = hp.pop("policy", "MlpPolicy")
@@ -213,6 +236,8 @@ def train_agent(
         model = cls(policy, env, seed=seed, device="cpu", verbose=0, **hp)
         if zero_init is not None:
             zero_residual_init(model, algo, zero_init)
+        if bc_episodes and task == "active-preview" and road != "none":
+            imitation = _imitate(model, algo, road, int(bc_episodes), seed, env_kwargs or {})
         reset_num = True
     remaining = max(0, total - model.num_timesteps)
     if remaining:
@@ -242,6 +267,7 @@ def train_agent(
         "env_kwargs": env_kwargs or {},
         **({"reward_weights": reward_weights} if reward_weights else {}),
         **({"selection": _selection_record(selector, select_every)} if selector is not None else {}),
+        **({"imitation": imitation} if imitation is not None else {}),
         "command": command,
         "torch_threads": 1,
     }

@@ -87,16 +87,32 @@ class ActiveResidual(gym.Wrapper):
         self.scale_n = float(scale_n)
         self._fmax = env.unwrapped.plant.max_force
         self._last: tuple[np.ndarray, dict[str, Any]] | None = None
+        self._base_f: np.ndarray | None = None
 
     def reset(self, **kwargs: Any):
         obs, info = self.env.reset(**kwargs)
         self.base.reset()
         self._last = (obs, info)
+        self._base_f = None
         return obs, info
 
+    @property
+    def last(self) -> tuple[np.ndarray, dict[str, Any]]:
+        """The observation and info (below this wrapper) the next step's forces are computed from."""
+        if self._last is None:
+            raise RuntimeError("reset() first")
+        return self._last
+
+    def base_force(self) -> np.ndarray:
+        """The LQG's force [N] for the next step (computed once; the step uses the same value)."""
+        if self._base_f is None:
+            obs, info = self.last
+            self._base_f = self.base.act(obs, info).astype(float) * self._fmax
+        return self._base_f
+
     def step(self, action: Any):
-        obs, info = self._last  # type: ignore[misc]
-        f = self.base.act(obs, info).astype(float) * self._fmax
+        f = self.base_force()
+        self._base_f = None
         f = np.clip(f + self.scale_n * np.clip(np.asarray(action, float), -1, 1), -MAX_FORCE_N, MAX_FORCE_N)
         out = self.env.step((f / self._fmax).astype(np.float32))
         self._last = (out[0], out[4])

@@ -169,15 +169,16 @@ def agent_rows(
 
     groups: dict[tuple[str, str], list[Path]] = {}
     for f in sorted(policy_dir.glob("active_*_s*.zip")):
-        _, algo, road, _ = f.stem.split("_")
-        groups.setdefault((algo, road), []).append(f)
+        _, label, road, _ = f.stem.split("_")  # label: the algorithm, "-bc" when cloned from the LQ first
+        groups.setdefault((label, road), []).append(f)
     if max_per_group is not None:
         groups = {k: v[:max_per_group] for k, v in groups.items()}
     rows = []
-    variants = [(algo, road, False) for algo, road in groups]
-    variants += [(algo, road, True) for algo, road in groups if road == "estimated"]  # timing check
-    for algo, road, shuffle in variants:
-        files = groups[algo, road]
+    variants = [(label, road, False) for label, road in groups]
+    variants += [(label, road, True) for label, road in groups if road == "estimated"]  # timing check
+    for label, road, shuffle in variants:
+        files = groups[label, road]
+        algo = label.split("-")[0]
         env = make_agent_env(road, road_class="B", speed_kmh=60.0, duration_s=duration_s, shuffle=shuffle)
         per = []
         for f in files:
@@ -188,7 +189,7 @@ def agent_rows(
         spread = float(np.std([m["wk_rms_heave"] for m in per], ddof=1)) if len(per) > 1 else 0.0
         spec = SHUFFLED if shuffle else _AGENT_ORACLE[road]
         rows.append({
-            "row": f"{algo.upper()} residual on LQG, road {road}{', buffer shuffled' if shuffle else ''} "
+            "row": f"{label.upper()} residual on LQG, road {road}{', buffer shuffled' if shuffle else ''} "
                    f"({len(files)} training seeds)",
             "speed_kmh": 60.0,
             **{k: round(x, 5) for k, x in mean.items()},

@@ -260,3 +260,29 @@ def test_selection_keeps_the_best_validated_policy(tmp_path):
     if sel["best_step"] == 0:
         obs, _ = env.reset(seed=3)
         np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], np.zeros(4, np.float32))
+
+
+def test_clone_of_the_preview_lq_generalises_to_a_new_road():
+    """Behaviour cloning (agents.active.imitation): the SAC actor fitted to the teacher's residuals on two
+    episodes predicts the teacher's residual on a third, unseen road with an error well below the residual's own
+    size (an untrained actor's error is the residual's size: it outputs zero)."""
+    from stable_baselines3 import SAC
+
+    from agents.active.agent_env import make_agent_env
+    from agents.active.imitation import clone_into_sac, teacher_rollouts
+
+    kw = {"road_class": "B", "speed_kmh": 60.0, "duration_s": 4.0}
+    obs, act = teacher_rollouts("true", [11, 12], kw)
+    obs_new, act_new = teacher_rollouts("true", [13], kw)
+    assert obs.shape == (2 * 400, make_agent_env("true", **kw).observation_space.shape[0]) and act.shape == (
+        800,
+        4,
+    )
+    model = SAC("MlpPolicy", make_agent_env("true", **kw), policy_kwargs={"net_arch": [64, 64]}, seed=0,
+                device="cpu")  # fmt: skip
+    losses = clone_into_sac(model, obs, act, epochs=60)
+    assert losses[-1] < 0.3 * losses[0]
+    pred = model.predict(obs_new, deterministic=True)[0]
+    assert np.mean((pred - act_new) ** 2) < 0.5 * np.mean(act_new**2)
+    with pytest.raises(ValueError, match="preview teacher"):
+        teacher_rollouts("none", [1], kw)
