@@ -45,7 +45,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import scipy.signal
 
+from estimators.band import REFERENCE_CUTOFF_M, highpass_sos, reference_power_gain
 from road_env.road.iso8608 import DEFAULT_BAND, N0, classify, gd_n0
 
 from .controllers import SkyhookController
@@ -76,8 +78,6 @@ _CORNERS = ("LF", "RF", "LR", "RR")
 def band_variance_per_gd(cutoff_wavelength_m: float | None = None) -> float:
     """Variance [m²] of an ISO 8608 (w = 2) road of Gd(n0) = 1 m³ through the causal reference band (the band the
     estimators estimate), over the synthesis band :data:`~road_env.road.iso8608.DEFAULT_BAND`."""
-    from estimators.band import REFERENCE_CUTOFF_M, reference_power_gain
-
     cut = REFERENCE_CUTOFF_M if cutoff_wavelength_m is None else cutoff_wavelength_m
     n = np.geomspace(*DEFAULT_BAND, 20001)
     g = N0**2 * n**-2.0 * reference_power_gain(n, cut, passes=1)
@@ -110,13 +110,14 @@ class DamperCompensation(gym.Wrapper):
         self._d = np.zeros(len(_CORNERS))
 
     def _deviation(self, action: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The damper force beyond passive at suspension velocity ``v`` (4,), in the plant's force convention."""
+        """The damper force beyond passive at suspension velocities ``v`` (4, k), in the plant's force
+        convention (one column per velocity)."""
         p = self._p
         if self._forces is None:
-            return -p.delta_damping(action) * v
-        kappa = (p.damping(action) / p.c_passive)[:, None]
+            return -p.delta_damping(action)[:, None] * v
+        kappa = np.broadcast_to((p.damping(action) / p.c_passive)[:, None], v.shape)
         F = self._forces
-        return (F.damper(v[:, None], kappa)[0] - F.damper(v[:, None], np.ones_like(kappa))[0])[:, 0]
+        return F.damper(v, kappa)[0] - F.damper(v, np.ones_like(kappa))[0]
 
     def reset(self, **kwargs: Any):
         obs, info = self.env.reset(**kwargs)
@@ -131,10 +132,12 @@ class DamperCompensation(gym.Wrapper):
         obs, reward, term, trunc, info = self.env.step(action)
         o = np.asarray(obs, float)
         d = o[self._id]
-        f_mean = self._deviation(a, (d - self._d) / p.dt)  # the impulse of the step, from the measured travel
+        # column 0: the step's mean velocity from the measured travel (the impulse of the step); column 1: the
+        # velocity now (the accelerations carry the force at the sample)
+        f = self._deviation(a, np.stack([(d - self._d) / p.dt, o[self._iv]], axis=1))
         self._d = d
-        self._x = p.dss.Ad @ self._x + p.dss.Bfd @ f_mean
-        y = self._C @ self._x + self._Df @ self._deviation(a, o[self._iv])  # accelerations: the force now
+        self._x = p.dss.Ad @ self._x + p.dss.Bfd @ f[:, 0]
+        y = self._C @ self._x + self._Df @ f[:, 1]
         info["raw_obs"] = obs
         return (o - y).astype(np.float32), reward, term, trunc, info
 
@@ -189,10 +192,6 @@ class WheelRoughness:
         return self.rough.distance_m
 
     def update(self, wheel_vel: float, ds_m: float, speed: float) -> float:
-        import scipy.signal
-
-        from estimators.band import highpass_sos
-
         if ds_m <= 0.0:
             return self.rough.gd_n0
         if self._sos is None:  # constant speed over an episode: one design

@@ -18,7 +18,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .active.controllers import PassiveActor, active_metrics
+from .active.controllers import PassiveActor, active_metrics, mean_metrics
 from .class_schedule import GAIN_GRID, SCHEDULE_CLASSES, DamperCompensation, ScheduledSkyhook
 from .task import ENV_ID, SENSORS, task_env_kwargs
 
@@ -57,10 +57,6 @@ def make_env(car: str, road_class: str, duration_s: float, estimated: bool = Fal
     return env
 
 
-def _mean(ms: list[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([m[k] for m in ms])) for k in ms[0]}
-
-
 def tune_gains(
     car: str, classes: tuple[str, ...] = SCHEDULE_CLASSES, grid: tuple[float, ...] = GAIN_GRID,
     seeds: tuple[int, ...] = TRAIN_SEEDS, duration_s: float = TRAIN_S,
@@ -69,11 +65,11 @@ def tune_gains(
     wk: dict[str, dict[float, float]] = {}
     for c in classes:
         env = make_env(car, c, duration_s)
-        passive = _mean([active_metrics(PassiveActor(), env, s) for s in seeds])["wk_rms_heave"]
+        passive = mean_metrics([active_metrics(PassiveActor(), env, s) for s in seeds])["wk_rms_heave"]
         wk[c] = {}
         for g in grid:
             ctrl = ScheduledSkyhook({c: g}, g, source="fixed")
-            wk[c][g] = _mean([active_metrics(ctrl, env, s) for s in seeds])["wk_rms_heave"] / passive
+            wk[c][g] = mean_metrics([active_metrics(ctrl, env, s) for s in seeds])["wk_rms_heave"] / passive
     per_class = {c: min(grid, key=lambda g, c=c: wk[c][g]) for c in classes}
     fixed = min(grid, key=lambda g: float(np.mean([wk[c][g] for c in classes])))
     return {"per_class": per_class, "fixed": fixed, "wk_vs_passive": wk}
@@ -116,7 +112,7 @@ def class_schedule_table(
                     seen = [k for k in getattr(actor, "classes_seen", []) if k != "-"]
                     if seen and actor.source in ("estimated", "wheel"):
                         acc.append(float(np.mean([k == c for k in seen])))
-                m = _mean(ms)
+                m = mean_metrics(ms)
                 out["rows"].append({
                     "car": car, "class": c, "controller": name,
                     **{k: round(v, 5) for k, v in m.items()},

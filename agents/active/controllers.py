@@ -16,7 +16,7 @@ import numpy as np
 from ..comfort import wk_rms
 from ..rollout import WARMUP_S
 
-__all__ = ["ActiveSkyhook", "PassiveActor", "active_metrics"]
+__all__ = ["ActiveSkyhook", "PassiveActor", "active_metrics", "mean_metrics"]
 
 #: Column of the first corner body velocity in the task sensors (heave, roll, pitch first).
 _BODY_VEL = slice(3, 7)
@@ -85,3 +85,8 @@ def active_metrics(
         "rms_travel_m": float(np.sqrt(np.mean(defl_a**2))),
         **extra,
     }
+
+
+def mean_metrics(ms: list[dict[str, float]]) -> dict[str, float]:
+    """Key-wise mean of several :func:`active_metrics` results (episodes or policies)."""
+    return {k: float(np.mean([m[k] for m in ms])) for k in ms[0]}

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .controllers import PassiveActor, active_metrics
+from .controllers import PassiveActor, active_metrics, mean_metrics
 from .env import PreviewError, ShuffledPreview, make_active_env
 from .lq_preview import PreviewLQController
 from .lqg import LQGController
@@ -139,7 +139,7 @@ def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float
     weights = None if dict(spec)["ctrl"] == "passive" else load_weights(spec_key(spec), speed_kmh)
     actor = make_actor(spec, env, weights)
     ms = [active_metrics(actor, env, seed) for seed in seeds]
-    out = {k: float(np.mean([m[k] for m in ms])) for k in ms[0]}
+    out = mean_metrics(ms)
     out["wk_spread"] = float(np.std([m["wk_rms_heave"] for m in ms], ddof=1)) if len(ms) > 1 else 0.0
     return out
 
@@ -184,8 +184,8 @@ def agent_rows(
         for f in files:
             actor = PolicyActor(load_policy(f, algo))
             ms = [active_metrics(actor, env, s) for s in seeds]
-            per.append({k: float(np.mean([m[k] for m in ms])) for k in ms[0]})
-        mean = {k: float(np.mean([m[k] for m in per])) for k in per[0]}
+            per.append(mean_metrics(ms))
+        mean = mean_metrics(per)
         spread = float(np.std([m["wk_rms_heave"] for m in per], ddof=1)) if len(per) > 1 else 0.0
         spec = SHUFFLED if shuffle else _AGENT_ORACLE[road]
         rows.append({

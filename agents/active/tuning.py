@@ -19,11 +19,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from road_env.cli import write_json_atomic
 
-from .controllers import PassiveActor, active_metrics
+from .controllers import PassiveActor, active_metrics, mean_metrics
 
 __all__ = ["GRID", "TUNING_SEEDS", "WEIGHTS_FILE", "load_weights", "tune_weights"]
 
@@ -37,22 +35,18 @@ WEIGHTS_FILE = Path(__file__).resolve().parent.parent / "policies" / "active_lq_
 _DURATION_S = 12.0
 
 
-def _mean(ms: list[dict[str, float]]) -> dict[str, float]:
-    return {k: float(np.mean([m[k] for m in ms])) for k in ms[0]}
-
-
 def tune_weights(spec: Any, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SEEDS) -> dict[str, Any]:
     """The best feasible (travel, tire) weights of the controller ``spec`` of :mod:`agents.active.table` at
     ``speed_kmh`` (module docstring)."""
     from .table import make_actor, make_env, spec_key
 
     env = make_env(spec, speed_kmh, _DURATION_S)
-    passive = _mean([active_metrics(PassiveActor(), env, s) for s in seeds])
+    passive = mean_metrics([active_metrics(PassiveActor(), env, s) for s in seeds])
     best: dict[str, Any] | None = None
     least: dict[str, Any] | None = None  # the smallest constraint excess, if no point is feasible
     for travel, tire in itertools.product(GRID["travel"], GRID["tire"]):
         w = {"travel": travel, "tire": tire}
-        m = _mean([active_metrics(make_actor(spec, env, w), env, s) for s in seeds])
+        m = mean_metrics([active_metrics(make_actor(spec, env, w), env, s) for s in seeds])
         excess = max(
             m["rel_dyn_tire_load"] / passive["rel_dyn_tire_load"], m["rms_travel_m"] / passive["rms_travel_m"]
         )
