@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-__all__ = ["DEFAULT_DT", "DEFAULT_DURATION_S", "ENV_IDS", "register_envs"]
+__all__ = ["DEFAULT_DT", "DEFAULT_DURATION_S", "ENV_IDS", "PLUGIN_GROUP", "register_envs"]
 
 #: Default step [s] and episode length [s] (the :class:`~road_env.envs.config.EnvConfig` defaults; kept here
 #: so that registering the ids on ``import road_env`` imports nothing heavy).
@@ -25,6 +25,12 @@ ENV_IDS: dict[str, tuple[str, str]] = {
     ),
 }
 
+#: Entry-point group of packages that register more ids under ``road_env/`` (the agents' task ids: the
+#: ``agents`` distribution declares ``agents = "agents.registration:register_envs"``). Each entry is a function
+#: of no argument that registers its ids with string entry points, so that loading it imports nothing heavy;
+#: ``road_env`` itself never imports those packages.
+PLUGIN_GROUP = "road_env.envs"
+
 
 def register_envs() -> None:
     """Register every id in :data:`ENV_IDS` (idempotent: ids already registered are left alone).
@@ -38,3 +44,7 @@ def register_envs() -> None:
         if env_id in gym.registry:
             continue
         gym.register(id=env_id, entry_point=entry, vector_entry_point=vector_entry)
+    from importlib.metadata import entry_points
+
+    for ep in sorted(entry_points(group=PLUGIN_GROUP), key=lambda e: e.name):
+        ep.load()()
