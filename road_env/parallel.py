@@ -27,6 +27,7 @@ from typing import Any, TypeVar
 from tqdm.auto import tqdm
 
 from road_env.cli_types import int_at_least
+from road_env.parallel_memo import SharedCache
 
 __all__ = [
     "THREAD_VARS",
@@ -122,13 +123,11 @@ class Engine:
             submit_order=submit_order,
         )
 
-    def shared_cache(self) -> Any:
+    def shared_cache(self) -> dict[Any, Any] | SharedCache:
         """A memo for the tasks of this engine: a plain dict when serial, else a
         :class:`road_env.parallel_memo.SharedCache` (call inside ``with engine:``)."""
         if self.serial:
             return {}
-        from road_env.parallel_memo import SharedCache
-
         return SharedCache()
 
 

@@ -2,7 +2,8 @@
 
 A task that trains a model several tasks need (``road-env evaluate``: the causal-bound filters, the neural
 baselines, ...) stores it under a key; the first worker to miss a key computes it, the others wait for it, so
-each model is trained once and every worker uses the same one.
+each model is trained once and every worker uses the same one. The engine hands one out only once Ray is
+running, so Ray is imported here without a fallback.
 """
 
 from __future__ import annotations
@@ -10,8 +11,6 @@ from __future__ import annotations
 import time
 import uuid
 from typing import Any
-
-from road_env.parallel import _import_ray
 
 __all__ = ["SharedCache"]
 
@@ -48,7 +47,8 @@ class SharedCache:
     _POLL_S = 0.05
 
     def __init__(self) -> None:
-        ray = _import_ray()
+        import ray
+
         self._id = uuid.uuid4().hex
         self._store = ray.remote(num_cpus=0)(_Store).remote()
 
@@ -65,7 +65,8 @@ class SharedCache:
     def __contains__(self, key: Any) -> bool:
         if key in self._local:
             return True
-        ray = _import_ray()
+        import ray
+
         while True:
             state, value = ray.get(self._store.claim.remote(key))
             if state == "ready":
@@ -80,4 +81,6 @@ class SharedCache:
 
     def __setitem__(self, key: Any, value: Any) -> None:
         self._local[key] = value
-        _import_ray().get(self._store.put.remote(key, value))
+        import ray
+
+        ray.get(self._store.put.remote(key, value))

@@ -33,7 +33,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.fft
@@ -44,9 +44,6 @@ from .iso8608 import DEFAULT_BAND, W, coherence, psd_integral, validate_band
 from .measured import coherent_right_track
 from .profile import RoadProfile, interp_uniform
 from .psd import fit_class
-
-if TYPE_CHECKING:
-    from .synthesis_work import SynthesisWork
 
 __all__ = [
     "SpeedPlan",
@@ -60,6 +57,12 @@ __all__ = [
     "speed_plan",
     "track_coefficients",
 ]
+
+
+class _SpectraBuffer(Protocol):
+    """What :func:`road_spectra` needs of a work set (:class:`~road_env.road.synthesis_work.SynthesisWork`)."""
+
+    spectra: NDArray[np.complex128]
 
 
 @dataclass(frozen=True)
@@ -182,7 +185,7 @@ def road_spectra(
     u: NDArray[np.float64],
     gd: NDArray[np.float64],
     out: NDArray[np.complex128] | None = None,
-    work: SynthesisWork | None = None,
+    work: _SpectraBuffer | None = None,
 ) -> NDArray[np.complex128]:
     """``rfft`` half spectra (n, n_c, n_bins) of the road under each corner from uniforms ``u`` (n, n_tracks,
     n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given, else into
