@@ -29,8 +29,9 @@ import torch
 from estimators.training import AdamResult, LMResult, adam, levenberg_marquardt
 
 from .mlp import DTYPE, activation_function, forward_from_net_input, mlp_jacobian, numpy_layers
-from .neural import NeuralTappedDelayEstimator, scale, unscale
+from .neural import NeuralTappedDelayEstimator
 from .records import delay_rows, split_validation
+from .scaling import scale, unscale
 
 __all__ = ["NARXEstimator"]
 

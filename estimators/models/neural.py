@@ -13,55 +13,19 @@ from typing import Any
 
 import numpy as np
 import torch
-from sklearn.preprocessing import MinMaxScaler
 
 from estimators.training import AdamResult, LMResult, adam, levenberg_marquardt
 
 from .mlp import ACTIVATIONS, DTYPE, init_mlp, layer_names, mlp_forward, mlp_jacobian
 from .records import split_validation
+from .scaling import SCALER_STATE, fit_scaler, scale, scaler_from_state, scaler_state, unscale
 from .tapped_delay import TappedDelayEstimator
 
-__all__ = ["NeuralTappedDelayEstimator", "scale", "unscale"]
+__all__ = ["NeuralTappedDelayEstimator"]
 
 TRAINERS = ("lm", "adam")
 INITS = ("nguyen_widrow", "uniform01")
 SPLITS = ("auto", "random", "tail")
-_SCALER_STATE = ("data_min", "data_max", "scale", "offset")
-
-
-def scale(scaler: MinMaxScaler, x: Any) -> np.ndarray:
-    """``scaler.transform`` for any shape whose last axis (or a scalar column) is the column axis."""
-    return np.asarray(x, dtype=np.float64) * scaler.scale_ + scaler.min_
-
-
-def unscale(scaler: MinMaxScaler, x: Any) -> np.ndarray:
-    """``scaler.inverse_transform`` for any shape (see :func:`scale`)."""
-    return (np.asarray(x, dtype=np.float64) - scaler.min_) / scaler.scale_
-
-
-def _fit_scaler(x: np.ndarray) -> MinMaxScaler:
-    return MinMaxScaler(feature_range=(-1.0, 1.0)).fit(np.asarray(x, np.float64).reshape(len(x), -1))
-
-
-def _scaler_state(scaler: MinMaxScaler) -> dict[str, np.ndarray]:
-    return {
-        "data_min": scaler.data_min_,
-        "data_max": scaler.data_max_,
-        "scale": scaler.scale_,
-        "offset": scaler.min_,
-    }
-
-
-def _scaler_from_state(state: dict[str, np.ndarray]) -> MinMaxScaler:
-    scaler = MinMaxScaler(feature_range=(-1.0, 1.0))
-    scaler.data_min_ = np.asarray(state["data_min"], np.float64)
-    scaler.data_max_ = np.asarray(state["data_max"], np.float64)
-    scaler.data_range_ = scaler.data_max_ - scaler.data_min_
-    scaler.scale_ = np.asarray(state["scale"], np.float64)
-    scaler.min_ = np.asarray(state["offset"], np.float64)
-    scaler.n_features_in_ = scaler.scale_.shape[0]
-    scaler.n_samples_seen_ = 0
-    return scaler
 
 
 class NeuralTappedDelayEstimator(TappedDelayEstimator):
@@ -114,8 +78,8 @@ class NeuralTappedDelayEstimator(TappedDelayEstimator):
     # ---- fitting -------------------------------------------------------------------------------------------
     def _fit(self, us: list[np.ndarray], ys: list[np.ndarray]) -> None:
         rng = np.random.default_rng(self.seed)
-        self.x_scaler_ = _fit_scaler(np.concatenate(us))
-        self.y_scaler_ = _fit_scaler(np.concatenate(ys))
+        self.x_scaler_ = fit_scaler(np.concatenate(us))
+        self.y_scaler_ = fit_scaler(np.concatenate(ys))
         us_s = [scale(self.x_scaler_, u) for u in us]
         ys_s = [scale(self.y_scaler_, y) for y in ys]
         # Closed-loop feedback starts from the training targets' mean (the best constant guess), scaled.
@@ -224,7 +188,7 @@ class NeuralTappedDelayEstimator(TappedDelayEstimator):
     def _get_fitted(self) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
         tensors = {f"network.{k}": v for k, v in self.network_.items()}
         for prefix, scaler in (("x_scaler", self.x_scaler_), ("y_scaler", self.y_scaler_)):
-            for k, v in _scaler_state(scaler).items():
+            for k, v in scaler_state(scaler).items():
                 tensors[f"{prefix}.{k}"] = torch.as_tensor(v, dtype=DTYPE)
         return {"y_init": self.y_init_, "network_keys": list(self.network_)}, tensors
 
@@ -243,7 +207,7 @@ class NeuralTappedDelayEstimator(TappedDelayEstimator):
                 raise ValueError(f"layer {i} weight has shape {tuple(network[f'layers.{i}.weight'].shape)}")
         self.network_ = network
         self.x_scaler_, self.y_scaler_ = (
-            _scaler_from_state({k: tensors[f"{p}.{k}"].numpy() for k in _SCALER_STATE})
+            scaler_from_state({k: tensors[f"{p}.{k}"].numpy() for k in SCALER_STATE})
             for p in ("x_scaler", "y_scaler")
         )
         if self.x_scaler_.scale_.shape != (n_inputs,) or self.y_scaler_.scale_.shape != (1,):

@@ -35,14 +35,11 @@ from estimators.band import highpass_time
 
 from .base import RoadEstimator, check_sensors, torch_single_thread
 from .records import restore_form
+from .running import FEATURE_CLIP, SHAPE_TAU_FACTOR, running_mean, running_rms
 from .tcn import ResidualTCN, band_loss
 from .wiener import SPEED_CENTER, SPEED_HALF_RANGE, WienerEstimator, linear_part
-from .wiener_bank import running_mean, running_rms
 
 __all__ = ["NeuralResidualEstimator", "ResidualTCN"]
-
-_CLIP = 8.0  # normalised features are clipped to ±_CLIP
-SHAPE_TAU_FACTOR = 5.0  # the skewness / kurtosis averages run over SHAPE_TAU_FACTOR · rms_tau_s
 
 
 class NeuralResidualEstimator(RoadEstimator):
@@ -160,14 +157,14 @@ class NeuralResidualEstimator(RoadEstimator):
         logs = np.log(rms)
         center = getattr(self, "log_center_", None)
         c = np.zeros(sig.shape[1]) if center is None else center
-        z = np.clip(sig / rms, -_CLIP, _CLIP)
-        parts = [z, np.clip(logs - c[None, :, None], -_CLIP, _CLIP)]
+        z = np.clip(sig / rms, -FEATURE_CLIP, FEATURE_CLIP)
+        parts = [z, np.clip(logs - c[None, :, None], -FEATURE_CLIP, FEATURE_CLIP)]
         # running skewness and excess kurtosis of the accelerations: zero for the linear car on a Gaussian road
         b = float(np.exp(-float(self.dt) / (SHAPE_TAU_FACTOR * float(self.rms_tau_s))))
         za = z[:, :-1]
         parts += [
-            np.clip(running_mean(za**3, b), -_CLIP, _CLIP),
-            np.clip(running_mean(za**4, b) - 3.0, -_CLIP, _CLIP),
+            np.clip(running_mean(za**3, b), -FEATURE_CLIP, FEATURE_CLIP),
+            np.clip(running_mean(za**4, b) - 3.0, -FEATURE_CLIP, FEATURE_CLIP),
         ]
         if self._speed_col is not None:
             parts.append((u[:, None, :, self._speed_col] - SPEED_CENTER) / SPEED_HALF_RANGE)

@@ -19,31 +19,10 @@ import torch
 
 from .base import RoadEstimator, check_sensors
 from .records import restore_form
+from .running import RMS_FLOOR, blend_weights, running_rms
 from .wiener import WienerEstimator, linear_part
 
-__all__ = ["WienerBankEstimator", "blend_weights", "running_mean", "running_rms"]
-
-_EPS = 1e-9
-
-
-def running_mean(x: np.ndarray, a: float) -> np.ndarray:
-    """Causal running mean along the last axis: the bias-corrected exponential mean (factor ``a``), started at
-    the first sample."""
-    import scipy.signal
-
-    m = scipy.signal.lfilter([1.0 - a], [1.0, -a], x, axis=-1)
-    return m / (1.0 - a ** np.arange(1, x.shape[-1] + 1))
-
-
-def running_rms(x: np.ndarray, a: float) -> np.ndarray:
-    """Causal running RMS along the last axis: :func:`running_mean` of ``x²``, plus a 1e-9 floor."""
-    return np.sqrt(running_mean(x * x, a)) + _EPS
-
-
-def blend_weights(log_rms: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """Piecewise-linear (hat) weights of each bin at ``log_rms`` (..., ) -> (..., n_bins); constant outside."""
-    eye = np.eye(len(centers))
-    return np.stack([np.interp(log_rms, centers, eye[b]) for b in range(len(centers))], axis=-1)
+__all__ = ["WienerBankEstimator"]
 
 
 class WienerBankEstimator(RoadEstimator):
@@ -117,7 +96,7 @@ class WienerBankEstimator(RoadEstimator):
         if len(us) < self.n_bins:
             raise ValueError(f"n_bins={self.n_bins} needs at least as many records, got {len(us)}")
         sp = np.broadcast_to(np.asarray(1.0 if speed is None else speed, float).ravel(), (len(us),))
-        level = np.array([np.log(np.sqrt(np.mean(r[:, self._col] ** 2)) + _EPS) for r in us])
+        level = np.array([np.log(np.sqrt(np.mean(r[:, self._col] ** 2)) + RMS_FLOOR) for r in us])
         order = np.argsort(level, kind="stable")
         groups = np.array_split(order, int(self.n_bins))
         self.filters_, centers = [], []

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from estimators.models.running import RMS_FLOOR, blend_weights
+
 from .protocol import check_step_input, mask_index
 
 __all__ = ["BankStepper"]
@@ -33,13 +35,11 @@ class BankStepper:
         self._count[i] = 0.0
 
     def _blend(self, u: np.ndarray, ws: list[np.ndarray], rows: Any) -> np.ndarray:
-        from estimators.models.wiener_bank import _EPS, blend_weights
-
         a, x = self._a, u[:, self._col]
         m = (1.0 - a) * (x * x) + a * self._m[rows]
         c = self._count[rows] + 1.0
         self._m[rows], self._count[rows] = m, c
-        wts = blend_weights(np.log(np.sqrt(m / (1.0 - a**c)) + _EPS), self._centers)
+        wts = blend_weights(np.log(np.sqrt(m / (1.0 - a**c)) + RMS_FLOOR), self._centers)
         return sum(wts[:, b] * w for b, w in enumerate(ws))
 
     def step(self, u_k: np.ndarray) -> np.ndarray:

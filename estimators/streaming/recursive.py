@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from estimators.models.mlp import activation_function, forward_from_net_input, numpy_layers
-from estimators.models.neural import scale, unscale
+from estimators.models.scaling import scale, unscale
 
 from .protocol import check_step_input, mask_index
 

@@ -12,6 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from estimators.models.running import FEATURE_CLIP, RMS_FLOOR, SHAPE_TAU_FACTOR
+from estimators.models.wiener import SPEED_CENTER, SPEED_HALF_RANGE
+
 from .protocol import check_step_input, mask_index
 
 __all__ = ["ResidualStepper"]
@@ -22,11 +25,7 @@ class ResidualStepper:
     environments; ``step(u_k)`` returns the estimate of the road ``lag_steps`` samples before ``u_k``."""
 
     def __init__(self, est: Any, n_envs: int = 1) -> None:
-        from estimators.models.neural_residual import _CLIP, SHAPE_TAU_FACTOR
-        from estimators.models.wiener import SPEED_CENTER, SPEED_HALF_RANGE
-        from estimators.models.wiener_bank import _EPS
-
-        self._eps, self._clip = _EPS, _CLIP
+        self._eps, self._clip = RMS_FLOOR, FEATURE_CLIP
 
         self.n_envs, self.n_sensors = int(n_envs), len(est.sensors)
         self.lag_steps = int(est.lag_steps_)

@@ -11,8 +11,9 @@ from estimators.evaluation.datasets import chunk_seed
 from estimators.evaluation.selection import MIX_TAG
 from estimators.models import load_estimator
 from estimators.models.neural_residual import NeuralResidualEstimator, ResidualTCN
+from estimators.models.running import blend_weights
 from estimators.models.wiener import WienerEstimator
-from estimators.models.wiener_bank import WienerBankEstimator, blend_weights
+from estimators.models.wiener_bank import WienerBankEstimator
 from estimators.training.residual import CHUNK_OFFSET, ResidualTrainConfig, randomised_car, train_neural
 from road_env.simulate import simulate
 from road_env.vehicle import FullCarParams, NonlinearFullCarParams
