@@ -12,8 +12,7 @@ One folder per role:
 * :mod:`estimators.band` — the reference band filter shared by training and scoring.
 
 The public names below are importable from ``estimators`` directly, lazily (``import estimators`` does not
-import torch). Modules of the flat layout before version 0.2 (``estimators.wrappers``, ``estimators.window``,
-...) still import, with a ``DeprecationWarning`` naming their new place (:data:`MOVED_MODULES`).
+import torch).
 
 >>> from estimators import NARXEstimator
 >>> NARXEstimator(hidden_sizes=(20,))
@@ -23,10 +22,6 @@ NARXEstimator(hidden_sizes=(20,))
 from __future__ import annotations
 
 import importlib
-import importlib.abc
-import importlib.util
-import sys
-import warnings
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -92,52 +87,6 @@ __all__ = [
     "select_default",
     "stepper",
 ]
-
-#: Modules of the flat layout (before 0.2) and where they live now.
-MOVED_MODULES = {
-    "arx": "models.arx",
-    "base": "models.base",
-    "bp": "models.bp",
-    "io": "models.io",
-    "kalman": "models.kalman",
-    "narx": "models.narx",
-    "window": "models.wiener",
-    "train": "training.wiener",
-    "online": "streaming",
-    "wrappers": "streaming",
-    "bound": "evaluation.bound",
-    "datasets": "evaluation.datasets",
-    "evaluate": "evaluation.p2",
-    "metrics": "evaluation.metrics",
-    "reproduce": "evaluation.p1",
-    "cli": "app.cli",
-    "cli_estimate": "app.estimate",
-    "figures": "app.figures",
-    "logs": "app.logs",
-    "deploy": "defaults",
-}
-
-
-class _MovedModules(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Resolves ``estimators.<old name>`` to the module at its new place (the same module object)."""
-
-    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
-        head, _, name = fullname.partition(".")
-        if head == __name__ and name in MOVED_MODULES:
-            return importlib.util.spec_from_loader(fullname, self)
-        return None
-
-    def create_module(self, spec: Any) -> Any:
-        new = f"{__name__}.{MOVED_MODULES[spec.name.partition('.')[2]]}"
-        warnings.warn(f"{spec.name} moved to {new}; import from there", DeprecationWarning, stacklevel=4)
-        return importlib.import_module(new)
-
-    def exec_module(self, module: Any) -> None:
-        """Nothing to run: the module was imported at its new place."""
-
-
-if not any(isinstance(f, _MovedModules) for f in sys.meta_path):
-    sys.meta_path.append(_MovedModules())
 
 
 def __getattr__(name: str) -> Any:

@@ -89,7 +89,7 @@ class PhoneStretch:
         return float(self.time[-1] - self.time[0])
 
     def table(self) -> dict[str, np.ndarray]:
-        """``time`` and every channel, ready for a CSV writer (e.g. ``estimators.cli_estimate.write_estimate_csv``)."""
+        """``time`` and every channel, ready for a CSV writer (e.g. ``estimators.app.estimate.write_estimate_csv``)."""
         return {"time": self.time, **self.channels}
 
 
