@@ -140,11 +140,7 @@ def levenberg_marquardt(
     -------
     LMResult
     """
-    if epochs < 0 or max_fail < 1 or not (0.0 < mu_dec < 1.0 < mu_inc) or mu <= 0.0:
-        raise ValueError(
-            f"invalid LM settings: epochs={epochs} (>= 0), max_fail={max_fail} (>= 1), "
-            f"mu={mu} (> 0), mu_dec={mu_dec} (in (0, 1)), mu_inc={mu_inc} (> 1)"
-        )
+    _check_settings(epochs, max_fail, mu, mu_dec, mu_inc)
     layout = ParamLayout(params0)
     theta = layout.flatten(params0)
 
@@ -153,62 +149,40 @@ def levenberg_marquardt(
 
     jacobian = _jacobian(layout, residuals, jacobian_fn)
 
-    def validation(th: torch.Tensor) -> float:
+    def validation(th: torch.Tensor) -> float | None:
+        if val_fn is None:
+            return None
         v = float(val_fn(layout.unflatten(th)))
         return v if math.isfinite(v) else math.inf
 
     start = time.perf_counter()
     r, j = jacobian(theta)
-    if r.ndim != 1 or j.shape != (r.shape[0], layout.size):
-        raise ValueError(
-            f"residuals must be (N,) and the Jacobian (N, {layout.size}); got {r.shape}, {j.shape}"
-        )
-    if not (torch.isfinite(r).all() and torch.isfinite(j).all()):
-        raise ValueError("residuals or Jacobian are not finite at the initial parameters")
+    _check_initial(r, j, layout.size)
     n = r.shape[0]
     perf = float(r @ r) / n
-    jtj, jtr = _normal_equations(r, j)
-    grad = 2.0 * float(np.linalg.norm(jtr))
-    best_theta = theta
-    val = validation(theta) if val_fn is not None else None
-    best_val = val
-    best_epoch = 0
-    fails = 0
-    hist_perf, hist_val, hist_mu, hist_grad = [perf], [val], [mu], [grad]
+    jtj, jtr, grad = _linearise(r, j)
+    run = _Run(theta, perf, validation(theta), mu, grad)
     bar = tqdm(total=epochs, disable=not progress, desc="LM", leave=False)
     epoch = 0
     try:
-        while True:
-            stop = _stop_reason(
+        while not (
+            stop := _stop_reason(
                 perf <= goal,
                 epoch >= epochs,
                 time.perf_counter() - start >= max_time,
                 grad < min_grad,
                 mu > mu_max,
-                val_fn is not None and fails >= max_fail,
+                val_fn is not None and run.fails >= max_fail,
             )
-            if stop:
-                break
+        ):
             theta, perf, mu, accepted = _damped_step(
                 jtj, jtr, theta, perf, mu, lambda th: residuals(th).detach(), n, mu_dec, mu_inc, mu_max
             )
             epoch += 1
             if accepted:
-                r, j = jacobian(theta)
-                jtj, jtr = _normal_equations(r, j)
-                grad = 2.0 * float(np.linalg.norm(jtr))
-            if val_fn is not None:
-                val = validation(theta)
-                if val < best_val:
-                    best_val, best_theta, best_epoch, fails = val, theta, epoch, 0
-                else:
-                    fails += 1  # trainlm counts "no improvement" as a failure, ties included
-            else:
-                best_theta, best_epoch = theta, epoch
-            hist_perf.append(perf)
-            hist_val.append(val)
-            hist_mu.append(mu)
-            hist_grad.append(grad)
+                jtj, jtr, grad = _linearise(*jacobian(theta))
+            val = validation(theta)
+            run.record(epoch, theta, perf, val, mu, grad)
             bar.update(1)
             if progress:
                 bar.set_postfix(
@@ -216,16 +190,67 @@ def levenberg_marquardt(
                 )
     finally:
         bar.close()
-    return LMResult(
-        params=layout.unflatten(best_theta.clone()),
-        perf=np.asarray(hist_perf),
-        val_perf=np.asarray(hist_val, dtype=np.float64) if val_fn is not None else None,
-        mu=np.asarray(hist_mu),
-        gradient=np.asarray(hist_grad),
-        stop_reason=stop,
-        epochs=epoch,
-        best_epoch=best_epoch,
-    )
+    return run.result(layout, stop, epoch)
+
+
+def _check_settings(epochs: int, max_fail: int, mu: float, mu_dec: float, mu_inc: float) -> None:
+    """``ValueError`` naming every setting and its valid range unless all are valid."""
+    if epochs < 0 or max_fail < 1 or not (0.0 < mu_dec < 1.0 < mu_inc) or mu <= 0.0:
+        raise ValueError(
+            f"invalid LM settings: epochs={epochs} (>= 0), max_fail={max_fail} (>= 1), "
+            f"mu={mu} (> 0), mu_dec={mu_dec} (in (0, 1)), mu_inc={mu_inc} (> 1)"
+        )
+
+
+def _check_initial(r: torch.Tensor, j: torch.Tensor, n_params: int) -> None:
+    """``ValueError`` unless the residuals are (N,), the Jacobian (N, n_params), and both finite."""
+    if r.ndim != 1 or j.shape != (r.shape[0], n_params):
+        raise ValueError(f"residuals must be (N,) and the Jacobian (N, {n_params}); got {r.shape}, {j.shape}")
+    if not (torch.isfinite(r).all() and torch.isfinite(j).all()):
+        raise ValueError("residuals or Jacobian are not finite at the initial parameters")
+
+
+def _linearise(r: torch.Tensor, j: torch.Tensor) -> tuple[np.ndarray, np.ndarray, float]:
+    """``JᵀJ`` (upper triangle), ``Jᵀr`` and the gradient norm ``‖2 Jᵀr‖`` at the current point."""
+    jtj, jtr = _normal_equations(r, j)
+    return jtj, jtr, 2.0 * float(np.linalg.norm(jtr))
+
+
+class _Run:
+    """The histories of one run (:class:`LMResult`'s ``perf``, ``val_perf``, ``mu``, ``gradient``) and the
+    parameters it returns: with validation, the best so far and the epochs since it improved (``fails``, ties
+    count as failures as in ``trainlm``); without, the last."""
+
+    def __init__(self, theta: torch.Tensor, perf: float, val: float | None, mu: float, grad: float) -> None:
+        self.best_theta, self.best_val, self.best_epoch, self.fails = theta, val, 0, 0
+        self.perf, self.val, self.mu, self.grad = [perf], [val], [mu], [grad]
+
+    def record(
+        self, epoch: int, theta: torch.Tensor, perf: float, val: float | None, mu: float, grad: float
+    ) -> None:
+        """Append the state after ``epoch`` and update the returned parameters."""
+        if val is None:
+            self.best_theta, self.best_epoch = theta, epoch
+        elif val < self.best_val:
+            self.best_val, self.best_theta, self.best_epoch, self.fails = val, theta, epoch, 0
+        else:
+            self.fails += 1
+        self.perf.append(perf)
+        self.val.append(val)
+        self.mu.append(mu)
+        self.grad.append(grad)
+
+    def result(self, layout: ParamLayout, stop: str, epochs: int) -> LMResult:
+        return LMResult(
+            params=layout.unflatten(self.best_theta.clone()),
+            perf=np.asarray(self.perf),
+            val_perf=None if self.val[0] is None else np.asarray(self.val, dtype=np.float64),
+            mu=np.asarray(self.mu),
+            gradient=np.asarray(self.grad),
+            stop_reason=stop,
+            epochs=epochs,
+            best_epoch=self.best_epoch,
+        )
 
 
 _STOP_REASONS = ("goal", "max_epochs", "max_time", "min_grad", "max_mu", "validation")
