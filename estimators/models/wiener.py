@@ -15,7 +15,7 @@ A–E needs no input normalisation; records are weighted by the inverse variance
 every class counts equally in the fit.
 
 The fit is ridge least squares on the exact windowed rows (the "covariance method"; the FFT "autocorrelation
-method" was tried and lost 0.04 in R at lag 0 to its edge bias). The normal equations ``Σ φφᵀ``, ``Σ φy`` are
+method" scores 0.04 lower in R at lag 0, from its bias at the window's edges). The normal equations ``Σ φφᵀ``, ``Σ φy`` are
 accumulated record by record, so training scales to hours of driving and can be checkpointed and resumed
 (:mod:`estimators.training.wiener`). Hand-written (a few lines of NumPy) because the accumulation across
 records, the per-record weighting and the speed schedule are what a generic solver lacks. With
