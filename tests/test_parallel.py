@@ -131,7 +131,7 @@ def test_evaluate_agents_serial_equals_ray(ray_local):
 
 @pytest.mark.slow
 def test_quick_evaluate_serial_equals_ray(ray_local):
-    from estimators.evaluation.p2 import evaluate
+    from estimators.evaluation.deployable import evaluate
 
     serial = evaluate(quick=True, progress=False)
     par = evaluate(quick=True, progress=False, engine=ray_local)

@@ -35,7 +35,7 @@ def _configure_roughness(p: argparse.ArgumentParser) -> None:
 
 
 def _run_roughness(args: argparse.Namespace) -> int:
-    from estimators.evaluation.p2 import mismatched_vehicle
+    from estimators.evaluation.deployable import mismatched_vehicle
     from estimators.roughness.evaluate import METHODS, detail_lines, evaluate_roughness
     from estimators.roughness.evaluate import format_table as roughness_table
 

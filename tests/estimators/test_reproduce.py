@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from estimators.app.cmd_paper import _run_reproduce
-from estimators.evaluation import p1 as reproduce
+from estimators.app.cmd_reproduce import _run_reproduce
+from estimators.evaluation import paper_replication as reproduce
 
 
 def test_scores_use_only_the_400_held_out_samples():

@@ -1,4 +1,4 @@
-"""The model cache of ``road-env evaluate`` (:mod:`estimators.evaluation.p2`): every estimator a P2 / P3 row
+"""The model cache of ``road-env evaluate`` (:mod:`estimators.evaluation.deployable`): every estimator a P2 / P3 row
 needs, loaded from ``estimators/shipped`` where one is shipped, else trained once here (small in ``quick``)."""
 
 from __future__ import annotations

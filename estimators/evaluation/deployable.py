@@ -44,8 +44,8 @@ from road_env.vehicle import FullCarParams
 
 from .bound import physical_limit
 from .datasets import chunk_seed, simulate_records
+from .deployable_models import Models as _Models
 from .metrics import score_record
-from .p2_models import Models as _Models
 
 __all__ = ["COLUMNS", "evaluate", "mismatched_vehicle", "wheelbase_lag"]
 

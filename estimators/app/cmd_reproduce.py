@@ -35,7 +35,7 @@ def _configure_reproduce(p: argparse.ArgumentParser) -> None:
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from estimators.evaluation.p1 import run_p1
+    from estimators.evaluation.paper_replication import run_p1
 
     t0 = time.perf_counter()
     rows, records, preds = run_p1(args.seeds, progress=True)

@@ -302,7 +302,7 @@ def _cars(text: str) -> tuple[str, ...]:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from estimators.evaluation.p2 import COLUMNS, evaluate
+    from estimators.evaluation.deployable import COLUMNS, evaluate
 
     t0 = time.perf_counter()
     rows = evaluate(
