@@ -10,7 +10,7 @@ wheelbase / v; :func:`road_env.spectral.track_response`) and ``S₁`` the track 
 road (ISO PSD seen at speed ``v``, left/right coherency; :func:`road_env.spectral.track_cross_spectrum`). So
 every periodogram bin gives an unbiased estimate ``S_c(f) / P_c(f)`` of ``Gd(n0)``, and their plain mean over
 bins, channels and windows is unbiased too. (A least-squares fit of log S, the project's ``fit_gd_n0``, is biased
-low by the log of a χ² variable; the mean of ratios is not. The ratio of sums ``ΣS / ΣP`` was 2 % low on held-out
+low by the log of a χ² variable; the mean of ratios is not. The ratio of sums ``ΣS / ΣP`` reads 2 % low on held-out
 simulated logs, the mean of ratios 0.1 %.)
 
 Windows: Hann-windowed periodograms of ``nperseg`` samples, half overlapping, each lying entirely inside the
