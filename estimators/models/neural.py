@@ -1,8 +1,8 @@
-"""Scaling, initialisation, open-loop training and persistence shared by the neural tapped-delay estimators,
+"""Initialisation, open-loop training and persistence shared by the neural tapped-delay estimators,
 :class:`~estimators.models.narx.NARXEstimator` and :class:`~estimators.models.bp.BPEstimator`.
 
 Inputs and target are scaled to [−1, 1] per channel as MATLAB's ``mapminmax`` (a scikit-learn
-``MinMaxScaler`` fitted on the data given to ``fit``); training residuals are in these scaled units (``trainlm``
+``MinMaxScaler`` fitted on the data given to ``fit``, :mod:`estimators.models.scaling`); training residuals are in these scaled units (``trainlm``
 with ``normalization='standard'``), which makes ``min_grad`` and ``goal`` independent of the road's amplitude.
 Computations run in float64.
 """
