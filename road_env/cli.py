@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from road_env.atomic import OutputBatch, atomic_write
-from road_env.cli_types import csv_names, float_in, int_at_least, output_file
+from road_env.cli_types import csv_names, int_at_least, output_file, param_type
 
 
 @dataclass(frozen=True)
@@ -94,21 +94,21 @@ def _configure_simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--road-class", default="B", help="ISO 8608 class A-H (default: B)")
     p.add_argument(
         "--speed-kmh",
-        type=float_in(0.0, 250.0, low_open=True, unit="km/h"),
+        type=param_type("speed_kmh"),
         default=60.0,
-        help="speed [km/h] (default: 60)",
+        help="speed [km/h], 1-250 (default: 60)",
     )
     p.add_argument(
         "--duration-s",
-        type=float_in(0.0, low_open=True, unit="s"),
+        type=param_type("duration_s"),
         default=12.5,
-        help="record length [s] (default: 12.5)",
+        help="record length [s], up to 3600 (default: 12.5)",
     )
     p.add_argument(
         "--dt",
-        type=float_in(0.0, 1.0, low_open=True, unit="s"),
+        type=param_type("dt"),
         default=0.01,
-        help="sample interval [s] (default: 0.01)",
+        help="sample interval [s], 0.0001-0.1 (default: 0.01)",
     )
     p.add_argument(
         "--channels",
@@ -117,7 +117,10 @@ def _configure_simulate(p: argparse.ArgumentParser) -> None:
         help="comma-separated channels (default: heave_acc,pitch_acc)",
     )
     p.add_argument(
-        "--sensor-noise", type=float_in(0.0), default=0.0, help="noise std / channel RMS (default: 0)"
+        "--sensor-noise",
+        type=param_type("sensor_noise"),
+        default=0.0,
+        help="noise std / channel RMS (default: 0)",
     )
     p.add_argument(
         "--n-records", type=int_at_least(1), default=16, help="records simulated at once (default: 16)"

@@ -24,6 +24,8 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from road_env.validation import PARAMETER_CONSTRAINTS
+
 __all__ = [
     "check_distinct_outputs",
     "csv_floats",
@@ -33,6 +35,7 @@ __all__ = [
     "output_file",
     "output_folder",
     "pair_of_floats",
+    "param_type",
 ]
 
 
@@ -79,6 +82,21 @@ def float_in(
         bad_low = low is not None and (v <= low if low_open else v < low)
         if not math.isfinite(v) or bad_low or (high is not None and v > high):
             _fail(f"must be a finite number in {rng}{suffix}, got {text!r}")
+        return v
+
+    return parse
+
+
+def param_type(name: str) -> Callable[[str], float]:
+    """The argument type of the library parameter ``name``: a number in its range of
+    :data:`road_env.validation.PARAMETER_CONSTRAINTS` (the one the library checks), e.g.
+    ``param_type("speed_kmh")`` accepts [1, 250] km/h."""
+    interval = PARAMETER_CONSTRAINTS[name]
+
+    def parse(text: str) -> float:
+        v = _float(text)
+        if not interval.contains(v):
+            _fail(f"must be in {interval}, got {text!r}")
         return v
 
     return parse

@@ -46,15 +46,8 @@ from road_env.road.wheels import (
 )
 from road_env.spectral import channel_rms
 from road_env.spectral_sim import LinearResponse
-from road_env.validation import (
-    DT_RANGE_S,
-    MAX_DURATION_S,
-    SPEED_RANGE_KMH,
-    check_memory,
-    in_range,
-)
+from road_env.validation import check_memory, check_param, kmh_to_m_s
 from road_env.vehicle import (
-    DEFAULT_SENSORS,
     DiscreteStateSpace,
     FullCarParams,
     HalfCarParams,
@@ -64,9 +57,9 @@ from road_env.vehicle import (
     QuarterCarParams,
     SecondOrderModel,
     as_nonlinear,
-    available_channels,
     build_model,
     discretize,
+    sensor_channels,
     state_space,
 )
 from road_env.vehicle.nonlinear_run import run_records, worker_count
@@ -388,8 +381,7 @@ def simulate(
     req = _request(
         model, vehicle, road_class, speed_kmh, duration_s, dt, channels, n_records, band, road_profile
     )
-    if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
-        raise ValueError(f"sensor_noise must be a finite fraction >= 0, got {sensor_noise!r}")
+    sensor_noise = check_param("sensor_noise", sensor_noise)
     rng = np.random.default_rng(seed)
     road, Y, X, events = _responses(req, rng, return_states)
     noise_rng = derived_generator(rng)  # drawn whatever the noise level (the stream does not depend on it)
@@ -441,14 +433,10 @@ def _request(model, vehicle, road_class, speed_kmh, duration_s, dt, channels, n_
     n_records = int(n_records)
     if n_records < 1:
         raise ValueError(f"n_records must be an integer >= 1, got {n_records!r}")
-    duration_s = in_range("duration_s", duration_s, "s", 0.0, MAX_DURATION_S)
-    dt = in_range("dt", dt, "s", *DT_RANGE_S)
+    duration_s = check_param("duration_s", duration_s)
+    dt = check_param("dt", dt)
     band = validate_band(band)
-    channels = tuple(DEFAULT_SENSORS[model] if channels is None else channels)
-    if not channels:
-        raise ValueError(f"channels must name at least one of {['speed', *available_channels(model)]}")
-    if len(set(channels)) != len(channels):
-        raise ValueError(f"channels must not repeat a channel, got {list(channels)}")
+    channels = sensor_channels(model, channels, "channels")
     classes = [str(c) for c in _per_record(road_class, n_records, "road_class")]
     table = {c: gd_n0(c) for c in dict.fromkeys(classes)}  # validates each class name once, in record order
     gds = np.array([table[c] for c in classes])
@@ -457,19 +445,18 @@ def _request(model, vehicle, road_class, speed_kmh, duration_s, dt, channels, n_
         fitted, gd_fit = profile_fit(profile, band)
         classes, gds = [fitted] * n_records, np.full(n_records, gd_fit)
     if isinstance(speed_kmh, (str, int, float, np.floating, np.integer)):  # one speed: validated once
-        speeds = np.full(n_records, in_range("speed_kmh", speed_kmh, "km/h", *SPEED_RANGE_KMH))
+        speeds = np.full(n_records, check_param("speed_kmh", speed_kmh))
     else:
         speeds = np.array(
-            [
-                in_range("speed_kmh", v, "km/h", *SPEED_RANGE_KMH)
-                for v in _per_record(speed_kmh, n_records, "speed_kmh")
-            ]
+            [check_param("speed_kmh", v) for v in _per_record(speed_kmh, n_records, "speed_kmh")]
         )
     n_steps = round(duration_s / dt)
     if n_steps < 1:
         raise ValueError(f"duration_s={duration_s} s is shorter than one step dt={dt} s")
     phys = tuple(c for c in channels if c != "speed")
-    return _Request(car, nonlinear, channels, phys, classes, gds, speeds / 3.6, profile, n_steps, dt, band)
+    return _Request(
+        car, nonlinear, channels, phys, classes, gds, kmh_to_m_s(speeds), profile, n_steps, dt, band
+    )
 
 
 def _responses(req: _Request, rng: np.random.Generator, return_states: bool) -> tuple:

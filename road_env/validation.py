@@ -1,7 +1,14 @@
-"""Argument checks shared by every road_env module: one wording for every bad-number error.
+"""Argument checks shared by every road_env module: one wording for every bad-number error, one range per parameter.
 
 Each check returns the value as a float or raises ``ValueError`` naming the argument, its unit, the valid range
 and the value it got, e.g. ``dt must be finite and > 0 [s], got 0``.
+
+:data:`PARAMETER_CONSTRAINTS` is the one table of the environment and simulation parameters' valid ranges
+(as scikit-learn's ``_parameter_constraints``): :class:`~road_env.envs.config.EnvConfig`,
+:func:`~road_env.simulate.simulate`, the reset options and the ``road-env`` argument types
+(:func:`road_env.cli_types.param_type`) all read it, so the library and the command line accept the same
+values. The unit conversions at the boundary are :func:`kmh_to_m_s` (a user's km/h to the SI m/s used inside)
+and :func:`lag_steps` (an estimation lag [s] to whole samples of ``dt``).
 """
 
 from __future__ import annotations
@@ -47,6 +54,103 @@ DT_RANGE_S: tuple[float, float] = (1e-4, 0.1)
 MAX_DURATION_S: float = 3600.0
 #: Largest working memory one call may plan [bytes] (an estimate is checked before allocating).
 MAX_PLANNED_BYTES: float = 8 * 2**30
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval:
+    """A closed (or half-open) range of a real parameter, with its unit; ``str()`` is how errors write it."""
+
+    low: float
+    high: float
+    unit: str
+    low_open: bool = False
+
+    def __str__(self) -> str:
+        high = "inf)" if math.isinf(self.high) else f"{self.high:g}]"
+        return f"{'(' if self.low_open else '['}{self.low:g}, {high} {self.unit}"
+
+    def contains(self, v: float) -> bool:
+        """Whether the float ``v`` is finite and in the range."""
+        above = v > self.low if self.low_open else v >= self.low
+        return math.isfinite(v) and above and v <= self.high
+
+    def check(self, name: str, value: Any) -> float:
+        """``value`` as a float if it is a real number in the range; else ``ValueError`` naming ``name``, the
+        range with its unit and the value."""
+        v = real_number(name, value, self.unit)
+        if not self.contains(v):
+            raise ValueError(f"{name} must be in {self}, got {value!r}")
+        return v
+
+
+#: The valid range of each environment / simulation parameter, in its user-facing unit (the one place that states
+#: it; :class:`~road_env.envs.config.EnvConfig`, :func:`~road_env.simulate.simulate` and the CLI read it).
+PARAMETER_CONSTRAINTS: dict[str, Interval] = {
+    "speed_kmh": Interval(*SPEED_RANGE_KMH, "km/h"),
+    "dt": Interval(*DT_RANGE_S, "s"),
+    "duration_s": Interval(0.0, MAX_DURATION_S, "s", low_open=True),
+    "sensor_noise": Interval(0.0, math.inf, "fraction of channel RMS"),
+    "actuator_lag_s": Interval(0.0, 1.0, "s"),
+}
+
+
+def check_param(name: str, value: Any, label: str | None = None) -> float:
+    """``value`` checked against :data:`PARAMETER_CONSTRAINTS` ``[name]``; errors name ``label`` (default
+    ``name``), e.g. ``speed_kmh must be in [1, 250] km/h, got 0``."""
+    return PARAMETER_CONSTRAINTS[name].check(label or name, value)
+
+
+#: km/h per m/s.
+KMH_PER_M_S: float = 3.6
+
+
+def kmh_to_m_s(speed_kmh: Any) -> Any:
+    """A speed [km/h] (float or array) in m/s: the one conversion from the user-facing unit to SI."""
+    return speed_kmh / KMH_PER_M_S
+
+
+def m_s_to_kmh(speed: Any) -> Any:
+    """A speed [m/s] (float or array) in km/h, for messages and reports."""
+    return speed * KMH_PER_M_S
+
+
+#: Largest relative distance of ``lag_s / dt`` from a whole number that :func:`lag_steps` accepts (rounding of
+#: decimal lags such as 0.07 s / 0.01 s = 7.000000000000001).
+LAG_TOLERANCE: float = 1e-6
+
+
+def lag_steps(lag_s: Any, dt: Any) -> int:
+    """An estimation lag ``lag_s`` [s] as a whole number of samples of ``dt`` [s]: the one rule of every
+    estimator, stepper and wrapper.
+
+    ``lag_s`` must be finite and >= 0 and, unless it is 0 (which needs no ``dt``), a whole number of steps:
+    ``|lag_s/dt − round(lag_s/dt)| <= 1e-6·max(1, lag_s/dt)``. Anything else raises a one-line ``ValueError``
+    naming the value, the dt and the nearest valid lags.
+
+    >>> lag_steps(0.13, 0.01)
+    13
+    >>> lag_steps(0.0, None)
+    0
+    """
+    try:
+        lag = float(lag_s)
+    except (TypeError, ValueError):
+        raise ValueError(f"lag_s must be a number >= 0 [s], got {lag_s!r}") from None
+    if isinstance(lag_s, (bool, np.bool_)) or not math.isfinite(lag) or lag < 0.0:
+        raise ValueError(f"lag_s must be a finite number >= 0 [s], got {lag_s!r}")
+    if lag == 0.0:
+        return 0
+    if dt is None:
+        raise ValueError(f"lag_s={lag_s!r} s needs the sample interval dt [s] to convert it to samples")
+    step = positive("dt", dt, "s")
+    steps = lag / step
+    if abs(steps - round(steps)) > LAG_TOLERANCE * max(1.0, steps):
+        below, above = math.floor(steps), math.ceil(steps)
+        raise ValueError(
+            f"lag_s={lag_s!r} s is not a whole number of samples of dt={dt!r} s; use a multiple of dt, e.g. "
+            f"{below * step:.10g} s or {above * step:.10g} s"
+        )
+    return round(steps)
 
 
 def in_range(name: str, value: Any, unit: str, low: float, high: float) -> float:

@@ -66,7 +66,7 @@ def test_simulate_happy_path(tmp_path):
     [
         (("simulate", "--road-class", "Z"), "unknown ISO 8608 road class 'Z'"),
         (("simulate", "--n-records", "0"), "argument --n-records: must be an integer >= 1, got '0'"),
-        (("simulate", "--duration-s", "-1"), "argument --duration-s: must be a finite number in (0, inf] s"),
+        (("simulate", "--duration-s", "-1"), "argument --duration-s: must be in (0, 3600] s, got '-1'"),
         (("bound", "--sensors", "yaw_acc"), "unknown channel(s) ['yaw_acc']"),
         (("bound", "--road-class", "Q"), "unknown ISO 8608 road class 'Q'"),
         (("reproduce", "--seeds", "0", "--no-figures"), "argument --seeds: must be an integer >= 1, got '0'"),
@@ -335,7 +335,7 @@ def test_estimate_refuses_to_overwrite_its_input(tmp_path, model_path, log_c):
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (("--speed-kmh", "-5"), "argument --speed-kmh: must be a finite number in (0, 250] km/h, got '-5'"),
+        (("--speed-kmh", "-5"), "argument --speed-kmh: must be in [1, 250] km/h, got '-5'"),
         (("--band", "0.5", "0.1"), "band"),
     ],
     ids=["speed", "band"],

@@ -16,10 +16,11 @@ from road_env.cli_types import (
     float_in,
     output_file,
     pair_of_floats,
+    param_type,
 )
 
 _JSON = output_file((".json",))
-_SPEED = float_in(0.0, 250.0, low_open=True, unit="km/h")
+_SPEED = param_type("speed_kmh")
 
 
 def _configure_estimate(p: argparse.ArgumentParser) -> None:

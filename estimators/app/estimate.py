@@ -33,6 +33,7 @@ from estimators.evaluation.metrics import iri, iso_class_of_estimate
 from estimators.roughness import RoughnessResult, roughness_summary
 from road_env.atomic import OutputBatch, atomic_write
 from road_env.road import DEFAULT_BAND, class_bounds
+from road_env.validation import check_param, kmh_to_m_s, m_s_to_kmh
 
 from .logs import read_header, read_log
 
@@ -132,7 +133,7 @@ def _note_training_range(estimator: Any, speed: np.ndarray, notes: list[str]) ->
     if "speeds_kmh" not in cond:
         return
     lo, hi = (float(v) for v in cond["speeds_kmh"])
-    kmh = np.asarray(speed, float) * 3.6
+    kmh = m_s_to_kmh(np.asarray(speed, float))
     outside = float(np.mean((kmh < lo) | (kmh > hi)))
     if outside > 0.0:
         notes.append(
@@ -153,11 +154,10 @@ def _sensors(estimator: Any) -> tuple[str, ...]:
 
 def _speed(log: Path, cols: dict, n: int, sensors: tuple, speed_kmh: float | None, notes: list) -> np.ndarray:
     if speed_kmh is not None:
-        if not (math.isfinite(speed_kmh) and 0.0 < speed_kmh <= 250.0):
-            raise ValueError(f"--speed-kmh must be in (0, 250] km/h, got {speed_kmh!r}")
+        speed_kmh = check_param("speed_kmh", speed_kmh, "--speed-kmh")
         if "speed" in cols and "speed" not in sensors:
             notes.append("--speed-kmh given: the log's speed column is not used for distance")
-        return np.full(n, speed_kmh / 3.6)
+        return np.full(n, kmh_to_m_s(speed_kmh))
     if "speed" in cols:
         return cols["speed"]
     raise ValueError(
@@ -271,7 +271,7 @@ def estimate_log(
         "n_estimated": int(np.isfinite(est).sum()),
         "duration_s": float(time[-1] - time[0]),
         "distance_m": float(distance[-1]),
-        "median_speed_kmh": float(np.median(speed)) * 3.6,
+        "median_speed_kmh": m_s_to_kmh(float(np.median(speed))),
     }
     return {
         "time": time,
@@ -340,7 +340,7 @@ def estimate_phone_log(
         "n_stretches": len(sv.profiles),
         "duration_s": float(sum(p["time"][-1] - p["time"][0] for p in sv.profiles)),
         "distance_m": float(distance[-1]),
-        "median_speed_kmh": float(np.median(speed)) * 3.6,
+        "median_speed_kmh": m_s_to_kmh(float(np.median(speed))),
         "manoeuvre_share_masked": share,
         "survey": {k: v for k, v in sv.diagnostics.items() if k != "roughness"},
     }

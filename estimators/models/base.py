@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -44,6 +43,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.exceptions import NotFittedError
 
 from estimators.evaluation.metrics import pearson_r
+from road_env.validation import lag_steps
 
 from .io import load_checkpoint, save_checkpoint
 from .records import as_input_records, as_target_records, check_finite
@@ -76,30 +76,13 @@ def torch_single_thread() -> Iterator[None]:
 
 
 def lag_in_samples(lag_s: Any, dt: Any) -> int:
-    """``lag_s`` [s] as a whole number of samples of ``dt`` [s]; a lag that is not one raises ``ValueError``.
+    """``lag_s`` [s] as a whole number of samples of ``dt`` [s]: :func:`road_env.validation.lag_steps`, the one
+    rule of every estimator, stepper and wrapper (a lag that is not a whole number of steps raises).
 
     >>> lag_in_samples(0.13, 0.01)
     13
     """
-    try:
-        lag = float(lag_s)
-    except (TypeError, ValueError):
-        raise ValueError(f"lag_s must be a number >= 0 [s], got {lag_s!r}") from None
-    if not math.isfinite(lag) or lag < 0.0:
-        raise ValueError(f"lag_s must be a finite number >= 0 [s], got {lag_s!r}")
-    if lag == 0.0:
-        return 0
-    if dt is None:
-        raise ValueError(f"lag_s={lag} s needs the sample interval dt [s] to convert it to samples")
-    step = float(dt)
-    if not math.isfinite(step) or step <= 0.0:
-        raise ValueError(f"dt must be a positive sample interval [s], got {dt!r}")
-    steps = lag / step
-    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
-        raise ValueError(
-            f"lag_s={lag_s!r} s is not a whole number of samples of dt={dt} s; use a multiple of dt"
-        )
-    return round(steps)
+    return lag_steps(lag_s, dt)
 
 
 def check_sensors(sensors: Any, *, allow_none: bool = True) -> tuple[str, ...] | None:

@@ -24,7 +24,7 @@ import torch
 from road_env.road import DEFAULT_BAND, N0, validate_band
 from road_env.road.iso8608 import as_gd_n0
 from road_env.spectral import channel_rms
-from road_env.validation import non_negative, positive
+from road_env.validation import check_param, kmh_to_m_s, non_negative, positive
 from road_env.vehicle import (
     FullCarParams,
     HalfCarParams,
@@ -82,7 +82,8 @@ class KalmanRoadEstimator(RoadEstimator):
     vehicle : params dataclass or None
         Vehicle parameters the filter assumes (they may differ from the true car: parameter mismatch).
     speed_kmh : float
-        Speed [km/h] the filter assumes (sets the rear delay and the road spectrum in time).
+        Speed [km/h] in [1, 250] the filter assumes (sets the rear delay and the road spectrum in time; converted
+        to m/s once, in ``fit``).
     road_class : str or float
         ISO class or Gd(n0) [m³] of the assumed road spectrum.
     noise : float
@@ -178,7 +179,7 @@ class KalmanRoadEstimator(RoadEstimator):
     # ------------------------------------------------------------------ model
     def _validate_params(self) -> None:
         check_sensors(self.sensors, allow_none=False)
-        positive("speed_kmh", self.speed_kmh, "km/h")
+        check_param("speed_kmh", self.speed_kmh)
         positive("dt", self.dt, "s")
         non_negative("noise", self.noise, "fraction of channel RMS")
         positive("min_noise", self.min_noise, "fraction of channel RMS")
@@ -202,7 +203,7 @@ class KalmanRoadEstimator(RoadEstimator):
         if not chans:
             raise ValueError("KalmanRoadEstimator needs at least one channel other than 'speed'")
         self.columns_ = np.array([i for i, s in enumerate(sensors) if s != "speed"])
-        v, dt, gd = float(self.speed_kmh) / 3.6, float(self.dt), as_gd_n0(self.road_class)
+        v, dt, gd = kmh_to_m_s(float(self.speed_kmh)), float(self.dt), as_gd_n0(self.road_class)
         dss = discretize(state_space(car, chans), dt)
         n_x = dss.Ad.shape[0]
         self.lag_steps_ = lag_in_samples(self.lag_s, dt)

@@ -146,6 +146,7 @@ class EnvSettings:
     wheelbase: float | None  # [m]; None for the quarter car
     v_min: float  # lowest episode speed [m/s]
     v_max: float  # highest episode speed [m/s]
+    speed_kmh: tuple[float, float]  # the same range as configured [km/h] (compared with training conditions)
 
     @property
     def v_nominal(self) -> float:
@@ -161,7 +162,8 @@ def env_settings(env: Any) -> EnvSettings:
     model = getattr(getattr(base, "plant", None), "model", None)
     wheelbase = getattr(model, "wheelbase", None) or None
     lo, hi = cfg.speed_range
-    return EnvSettings(tuple(cfg.sensors), float(cfg.dt), wheelbase, float(lo), float(hi))
+    kmh = (float(cfg.speed_kmh[0]), float(cfg.speed_kmh[1]))
+    return EnvSettings(tuple(cfg.sensors), float(cfg.dt), wheelbase, float(lo), float(hi), kmh)
 
 
 def check_fits_env(est: Any, env: EnvSettings) -> None:
@@ -178,7 +180,7 @@ def check_fits_env(est: Any, env: EnvSettings) -> None:
     cond = getattr(est, "training_conditions_", None) or {}
     if "speeds_kmh" in cond:
         lo, hi = (float(v) for v in cond["speeds_kmh"])
-        v_lo, v_hi = env.v_min * 3.6, env.v_max * 3.6
+        v_lo, v_hi = env.speed_kmh
         if v_lo < lo - 1e-6 or v_hi > hi + 1e-6:
             raise ValueError(
                 f"the environment drives at {v_lo:g}–{v_hi:g} km/h but the {name} was trained on {lo:g}–{hi:g} "

@@ -25,6 +25,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from road_env.validation import lag_steps
+
 __all__ = [
     "EstimatorStepper",
     "SlidingWindowStepper",
@@ -73,12 +75,11 @@ def estimator_sensors(est: Any) -> tuple[str, ...] | None:
 
 
 def estimator_lag_steps(est: Any) -> int:
-    """Lag in samples (``lag_steps_`` of a fitted estimator, else ``round(lag_s / dt)``)."""
+    """Lag in samples: ``lag_steps_`` of a fitted estimator, else its ``lag_s`` [s] in samples of its ``dt``
+    [s] by :func:`road_env.validation.lag_steps` (no lag attribute: 0; a nonzero lag needs a ``dt``)."""
     if hasattr(est, "lag_steps_"):
         return int(est.lag_steps_)
-    lag_s = float(getattr(est, "lag_s", 0.0) or 0.0)
-    dt = float(getattr(est, "dt", None) or 0.01)
-    return round(lag_s / dt)
+    return lag_steps(getattr(est, "lag_s", 0.0) or 0.0, getattr(est, "dt", None))
 
 
 class SlidingWindowStepper:

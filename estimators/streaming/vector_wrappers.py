@@ -10,6 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv, VectorWrapper
 
+from road_env.validation import lag_steps
+
 from .features import RoadFeatures, env_settings
 from .preview import TrackPairFeatures, check_preview
 from .protocol import stepper
@@ -136,7 +138,7 @@ class TrueRoadVectorObservation(_RoadVectorBase):
     ) -> None:
         super().__init__(env)
         st = env_settings(env)
-        L = round(lag_s / st.dt)
+        L = lag_steps(lag_s, st.dt)
         n_points = n_preview if n_preview is not None else (8 if preview is None else 16)
         self._n_tracks = 1 if preview is None else 2
         self._features = road_features(env.num_envs, st, L, L, preview, preview_s, n_points, is_full_car(env))

@@ -24,13 +24,14 @@ With ``preview="wheelbase"`` (full car) the appended layout is instead the two-t
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import RecordConstructorArgs
+
+from road_env.validation import lag_steps
 
 from .features import (
     EnvSettings,
@@ -68,7 +69,7 @@ def default_road_estimator(env: EnvSettings) -> Any:
         raise ValueError(
             f"no default road estimator for sensors {env.sensors}: include heave_acc and pitch_acc (or pass one)"
         )
-    speed_kmh = env.v_nominal * 3.6
+    speed_kmh = 0.5 * (env.speed_kmh[0] + env.speed_kmh[1])
     warnings.warn(
         f"no shipped default estimator fits this environment ({reason}); using a KalmanRoadEstimator on "
         f"{chans} at {speed_kmh:g} km/h",
@@ -88,7 +89,7 @@ def estimator_for_env(estimator: Any, env: EnvSettings) -> Any:
 def road_features(
     n_envs: int,
     st: EnvSettings,
-    lag_steps: int,
+    n_lag: int,
     delay: int,
     preview: str | None,
     preview_s: Any,
@@ -98,8 +99,8 @@ def road_features(
     """The features object of a road wrapper: one track (``preview=None``) or the two-track preview."""
     check_preview(preview, preview_s, st.wheelbase, full_car)
     if preview is None:
-        return RoadFeatures(n_envs, st.dt, lag_steps, delay, preview_s, n_points, st.wheelbase, st.v_min)
-    return TrackPairFeatures(n_envs, st.dt, lag_steps, delay, n_points, st.wheelbase, st.v_min)  # type: ignore[arg-type]
+        return RoadFeatures(n_envs, st.dt, n_lag, delay, preview_s, n_points, st.wheelbase, st.v_min)
+    return TrackPairFeatures(n_envs, st.dt, n_lag, delay, n_points, st.wheelbase, st.v_min)  # type: ignore[arg-type]
 
 
 def wrapped_space(
@@ -203,7 +204,7 @@ class RoadEstimateObservation(_RoadObservationBase):
 
 class TrueRoadObservation(_RoadObservationBase):
     """Oracle: append the true front-left road ``lag_s`` ago from ``info["road"]``, same layout as
-    :class:`RoadEstimateObservation` (``lag_s`` rounds to whole samples); with ``preview="wheelbase"`` both
+    :class:`RoadEstimateObservation` (``lag_s`` a whole number of steps, :func:`road_env.validation.lag_steps`); with ``preview="wheelbase"`` both
     front wheels' roads in the two-track preview layout."""
 
     def __init__(
@@ -220,9 +221,7 @@ class TrueRoadObservation(_RoadObservationBase):
         )
         gym.ObservationWrapper.__init__(self, env)
         st = env_settings(env)
-        if not (math.isfinite(lag_s) and lag_s >= 0):
-            raise ValueError(f"lag_s must be >= 0 [s], got {lag_s!r}")
-        L = round(lag_s / st.dt)
+        L = lag_steps(lag_s, st.dt)
         n_points = n_preview if n_preview is not None else (8 if preview is None else 16)
         self._n_tracks = 1 if preview is None else 2
         self._features = road_features(1, st, L, L, preview, preview_s, n_points, is_full_car(env))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from numbers import Real
 from typing import Any
 
@@ -21,11 +21,10 @@ import numpy as np
 from road_env.envs.registration import DEFAULT_DT, DEFAULT_DURATION_S
 from road_env.road import ISO_CLASSES, RoadProfile, as_road_profile, gd_n0
 from road_env.validation import (
-    DT_RANGE_S,
-    MAX_DURATION_S,
+    PARAMETER_CONSTRAINTS,
     SPEED_RANGE_KMH,
-    in_range,
-    positive,
+    check_param,
+    kmh_to_m_s,
     real_number,
 )
 from road_env.vehicle import (
@@ -39,6 +38,7 @@ from road_env.vehicle import (
     NonlinearQuarterCarParams,
     QuarterCarParams,
     available_channels,
+    sensor_channels,
 )
 
 __all__ = [
@@ -69,7 +69,7 @@ SEMI_ACTIVE_SUBSTEP: float = 0.0025
 #: Largest force of one active actuator [N]; action ±1 → ±3000 N.
 ACTIVE_MAX_FORCE: float = 3000.0
 #: Longest accepted actuator lag time constant [s].
-MAX_ACTUATOR_LAG_S: float = 1.0
+MAX_ACTUATOR_LAG_S: float = PARAMETER_CONSTRAINTS["actuator_lag_s"].high
 #: Highest accepted speed [km/h] (a road car; it also bounds the ``speed`` channel's observation range).
 MAX_SPEED_KMH: float = SPEED_RANGE_KMH[1]
 #: Suspension-travel reference of the reward [m] (a typical rattle space).
@@ -112,6 +112,7 @@ def valid_sensors(model: str) -> tuple[str, ...]:
 
 
 def _speed_range(value: Any) -> tuple[float, float]:
+    """``speed_kmh`` (one speed or a ``(low, high)`` range [km/h]) as a checked ``(low, high)`` pair."""
     if isinstance(value, np.ndarray):  # a NumPy scalar or pair reads as the Python one
         value = value.item() if value.size == 1 else tuple(value.tolist())
     if isinstance(value, (str, bytes)) or not isinstance(value, (Real, Sequence)) or isinstance(value, bool):
@@ -119,7 +120,7 @@ def _speed_range(value: Any) -> tuple[float, float]:
     pair = (value, value) if isinstance(value, Real) else tuple(value)
     if len(pair) != 2:
         raise ValueError(f"speed_kmh range must be (low, high) [km/h], got {value!r} ({len(pair)} values)")
-    low, high = (in_range("speed_kmh", v, "km/h", *SPEED_RANGE_KMH) for v in pair)
+    low, high = (check_param("speed_kmh", v) for v in pair)
     if low > high:
         raise ValueError(f"speed_kmh range is inverted: low = {low!r} > high = {high!r} [km/h]")
     return low, high
@@ -158,16 +159,36 @@ def _vehicle(model: str, value: Any) -> Any:
     return value
 
 
+def _reward_weights(model: str, value: Any) -> tuple[tuple[str, float], ...]:
+    """The weight of each reward term of ``model`` (missing terms keep :data:`DEFAULT_REWARD_WEIGHTS`)."""
+    terms = REWARD_TERMS[model]
+    given = dict(value or {})
+    unknown = sorted(set(given) - set(terms))
+    if unknown:
+        raise ValueError(f"unknown reward term(s) {unknown} for the {model} car; valid terms: {list(terms)}")
+    weights = tuple(
+        (t, real_number(f"reward_weights[{t!r}]", given.get(t, DEFAULT_REWARD_WEIGHTS[t]), "1"))
+        for t in terms
+    )
+    if not all(math.isfinite(w) and w >= 0 for _, w in weights):
+        raise ValueError(f"reward weights must be finite and >= 0, got {dict(weights)}")
+    return weights
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Settings of one environment (see the environments' ``## Arguments``); SI units except ``speed_kmh``.
+
+    Ranges come from :data:`road_env.validation.PARAMETER_CONSTRAINTS` (shared with the CLI).
 
     Attributes
     ----------
     model: ``"full"`` (7-DOF), ``"half"`` (pitch plane) or ``"quarter"``.
     road_class: ISO 8608 classes; one is drawn uniformly per episode (a single class is a 1-tuple).
-    speed_kmh: ``(low, high)`` [km/h], 0 < low <= high <= 250; drawn uniformly per episode (fixed if equal).
-    dt: time step [s], > 0. duration_s: episode length [s], > 0; an episode has round(duration_s/dt) steps.
+    speed_kmh: ``(low, high)`` [km/h], 1 <= low <= high <= 250; drawn uniformly per episode (fixed if equal).
+        :attr:`speed_range` is the same in m/s, the unit everything behind the config uses.
+    dt: time step [s] in [1e-4, 0.1]. duration_s: episode length [s] in (0, 3600]; an episode has
+        round(duration_s/dt) steps.
     sensors: observed channels in order (``None`` → the model's :data:`DEFAULT_SENSORS`).
     sensor_noise: white Gaussian noise std as a fraction (>= 0) of each clean channel's stationary RMS.
     control: one of :data:`CONTROL_MODES`.
@@ -209,49 +230,40 @@ class EnvConfig:
     road_profile: RoadProfile | str | os.PathLike[str] | None = None
     actuator_lag_s: float = 0.0
 
+    #: ``speed_kmh`` in m/s ``(low, high)``, set once from it (not a keyword).
+    speed_range: tuple[float, float] = field(init=False, repr=False, compare=False)
+
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
             raise ValueError(f"unknown model {self.model!r}; valid models: {MODEL_NAMES}")
-        model = self.model
         set_ = object.__setattr__
         set_(self, "road_class", _road_classes(self.road_class))
         set_(self, "speed_kmh", _speed_range(self.speed_kmh))
-        set_(self, "dt", in_range("dt", self.dt, "s", *DT_RANGE_S))
-        set_(self, "duration_s", positive("duration_s", self.duration_s, "s"))
-        if self.duration_s > MAX_DURATION_S:
-            raise ValueError(f"duration_s must be in (0, {MAX_DURATION_S:g}] s, got {self.duration_s!r}")
+        set_(self, "speed_range", tuple(kmh_to_m_s(v) for v in self.speed_kmh))  # type: ignore[union-attr]
+        self._check_timing()
+        set_(self, "sensors", sensor_channels(self.model, self.sensors))
+        set_(self, "sensor_noise", check_param("sensor_noise", self.sensor_noise))
+        if self.control not in CONTROL_MODES:
+            raise ValueError(f"unknown control mode {self.control!r}; valid modes: {CONTROL_MODES}")
+        set_(self, "vehicle", _vehicle(self.model, self.vehicle))
+        self._check_actuator_lag()
+        set_(self, "reward_weights", _reward_weights(self.model, self.reward_weights))
+        set_(self, "road_profile", as_road_profile(self.road_profile))
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {self.render_mode!r}; valid modes: None, {RENDER_MODES}")
+
+    def _check_timing(self) -> None:
+        """``dt`` and ``duration_s`` in their ranges, the episode at least one step long."""
+        object.__setattr__(self, "dt", check_param("dt", self.dt))
+        object.__setattr__(self, "duration_s", check_param("duration_s", self.duration_s))
         if round(self.duration_s / self.dt) < 1:
             raise ValueError(
                 f"duration_s = {self.duration_s!r} s is shorter than one step dt = {self.dt!r} s"
             )
 
-        valid = valid_sensors(model)
-        sensors = DEFAULT_SENSORS[model] if self.sensors is None else self.sensors
-        if isinstance(sensors, str):
-            sensors = (sensors,)
-        sensors = tuple(sensors)
-        bad = [c for c in sensors if c not in valid]
-        if bad:
-            raise ValueError(
-                f"unknown sensor channel(s) {bad} for the {model} car; valid channels: {list(valid)}"
-            )
-        if not sensors:
-            raise ValueError(f"sensors must name at least one channel; valid channels: {list(valid)}")
-        if len(set(sensors)) != len(sensors):
-            raise ValueError(f"sensors must not repeat a channel, got {list(sensors)}")
-        set_(self, "sensors", sensors)
-
-        noise = real_number("sensor_noise", self.sensor_noise, "fraction of channel RMS")
-        if not (math.isfinite(noise) and noise >= 0):
-            raise ValueError(
-                f"sensor_noise must be a finite fraction >= 0 of each channel's RMS, got {noise!r}"
-            )
-        set_(self, "sensor_noise", noise)
-
-        if self.control not in CONTROL_MODES:
-            raise ValueError(f"unknown control mode {self.control!r}; valid modes: {CONTROL_MODES}")
-        set_(self, "vehicle", _vehicle(model, self.vehicle))
-        lag = in_range("actuator_lag_s", self.actuator_lag_s, "s", 0.0, MAX_ACTUATOR_LAG_S)
+    def _check_actuator_lag(self) -> None:
+        """``actuator_lag_s`` in its range, and only on the linear car's active control."""
+        lag = check_param("actuator_lag_s", self.actuator_lag_s)
         if lag > 0 and self.control != "active":
             raise ValueError(
                 f"actuator_lag_s = {lag!r} s needs control='active' (force actuators), got control={self.control!r}"
@@ -259,32 +271,12 @@ class EnvConfig:
         if lag > 0 and isinstance(self.vehicle, (NonlinearFullCarParams, NonlinearHalfCarParams,
                                                  NonlinearQuarterCarParams)):  # fmt: skip
             raise ValueError(f"actuator_lag_s = {lag!r} s is available on the linear car only (vehicle=None)")
-        set_(self, "actuator_lag_s", lag)
-
-        terms = REWARD_TERMS[model]
-        given = dict(self.reward_weights or {})
-        unknown = sorted(set(given) - set(terms))
-        if unknown:
-            raise ValueError(
-                f"unknown reward term(s) {unknown} for the {model} car; valid terms: {list(terms)}"
-            )
-        weights = tuple(
-            (t, real_number(f"reward_weights[{t!r}]", given.get(t, DEFAULT_REWARD_WEIGHTS[t]), "1"))
-            for t in terms
-        )
-        if not all(math.isfinite(w) and w >= 0 for _, w in weights):
-            raise ValueError(f"reward weights must be finite and >= 0, got {dict(weights)}")
-        set_(self, "reward_weights", weights)
-
-        set_(self, "road_profile", as_road_profile(self.road_profile))
-
-        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
-            raise ValueError(f"unknown render_mode {self.render_mode!r}; valid modes: None, {RENDER_MODES}")
+        object.__setattr__(self, "actuator_lag_s", lag)
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
         """The valid keyword names."""
-        return tuple(f.name for f in fields(cls))
+        return tuple(f.name for f in fields(cls) if f.init)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
@@ -298,12 +290,6 @@ class EnvConfig:
     def n_steps(self) -> int:
         """Steps per episode, ``round(duration_s / dt)`` (the registered ``max_episode_steps``: defaults)."""
         return round(self.duration_s / self.dt)
-
-    @property
-    def speed_range(self) -> tuple[float, float]:
-        """``speed_kmh`` in m/s."""
-        low, high = self.speed_kmh  # type: ignore[misc]
-        return low / 3.6, high / 3.6
 
     @property
     def weights(self) -> dict[str, float]:

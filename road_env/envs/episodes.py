@@ -1,8 +1,10 @@
 """Episode sampling for many environments at once, written straight into the time-major buffers they step on.
 
 Each environment keeps its own generator and draws, in the order fixed by :mod:`road_env.envs.plant`: class
-(if several), speed (if a range), its road's uniforms, the sensor-noise key, then (only if ``sensor_noise > 0``)
-the noise from the keyed generator. Environments that reset together at one speed share the rest of the work:
+(if several), speed (if a range: uniform in km/h, the configured unit, then converted to m/s once), its road's
+uniforms, the sensor-noise key, then (only if ``sensor_noise > 0``) the noise from the keyed generator.
+``reset(options=...)`` is validated here too (:func:`parse_reset_options`): one class and/or one speed [km/h],
+converted to m/s once. Environments that reset together at one speed share the rest of the work:
 the spectra, one ``irfft`` per road row and the bin tables (:mod:`road_env.road.wheels`), in chunks of
 :data:`CHUNK` environments that stay in cache, each chunk's roads transposed into the (T+1, n_c, n_env)
 buffer. The arithmetic is elementwise over environments, so an environment's episode is bit-identical whether
@@ -13,24 +15,28 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from road_env.road import gd_n0
+from road_env.envs.config import EnvConfig
+from road_env.road import RoadProfile, gd_n0
 from road_env.road.gaussian import keyed_generator, noise_key, standard_normals
 from road_env.road.synthesis_work import synthesis_work
 from road_env.road.wheels import (
+    WheelGeometry,
     corner_roads,
     profile_wheel_roads,
     road_spectra,
     speed_plan,
 )
+from road_env.validation import check_param, kmh_to_m_s
 
-if TYPE_CHECKING:
-    from road_env.envs.plant import Plant
+__all__ = ["CHUNK", "RESET_OPTIONS", "EpisodeDraws", "EpisodeSource", "draw_class_and_speed", "parse_reset_options",
+           "sample_batch"]  # fmt: skip
 
-__all__ = ["CHUNK", "EpisodeDraws", "sample_batch"]
+#: Keys accepted in ``reset(options=...)``: one class and/or one speed [km/h] for that episode.
+RESET_OPTIONS: tuple[str, ...] = ("road_class", "speed_kmh")
 
 #: Environments synthesised together (their spectra and roads stay in the L2 cache).
 CHUNK = 32
@@ -51,6 +57,66 @@ class EpisodeDraws:
     const: np.ndarray
 
 
+class EpisodeSource(Protocol):
+    """What :func:`sample_batch` reads of an environment's plant (:class:`~road_env.envs.plant.Plant`)."""
+
+    config: EnvConfig
+    n_steps: int
+    dt: float
+    n_obs: int
+    speed_index: int | None
+    band: tuple[float, float]
+    geometry: WheelGeometry
+    road_profile: RoadProfile | None
+    profile_class: str
+    profile_gd: float
+
+    def noise_std(self, gd: float, speed: float) -> np.ndarray: ...
+
+
+def parse_reset_options(options: Mapping[str, Any] | None) -> tuple[str | None, float | None]:
+    """``reset`` options as ``(road_class or None, speed [m/s] or None)``: ``road_class`` one ISO class,
+    ``speed_kmh`` one speed [km/h] in :data:`~road_env.validation.PARAMETER_CONSTRAINTS`' range; other keys
+    raise ``ValueError`` listing the valid ones."""
+    if options is None:
+        return None, None
+    if not isinstance(options, Mapping):
+        raise ValueError(
+            f"reset options must be a dict with keys from {list(RESET_OPTIONS)}, got {options!r}"
+        )
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(RESET_OPTIONS)}")
+    cls = options.get("road_class")
+    if cls is not None:
+        gd_n0(cls)
+    speed = options.get("speed_kmh")
+    if speed is not None:
+        speed = kmh_to_m_s(check_param("speed_kmh", speed, "reset option speed_kmh"))
+    return cls, speed
+
+
+def draw_class_and_speed(
+    rng: np.random.Generator, config: EnvConfig, cls_opt: str | None, speed_opt: float | None
+) -> tuple[str, float]:
+    """An episode's class and speed [m/s], its first draws (made only where there is a choice): the class
+    uniformly among ``config.road_class``, the speed uniformly in ``config.speed_kmh`` [km/h]; ``cls_opt`` and
+    ``speed_opt`` [m/s] (from :func:`parse_reset_options`) replace the draw."""
+    classes: tuple[str, ...] = config.road_class  # type: ignore[assignment]
+    if cls_opt is not None:
+        road_class = cls_opt
+    elif len(classes) > 1:
+        road_class = classes[int(rng.integers(len(classes)))]
+    else:
+        road_class = classes[0]
+    if speed_opt is not None:
+        return road_class, speed_opt
+    low, high = config.speed_kmh  # type: ignore[misc]
+    if high > low:
+        return road_class, kmh_to_m_s(float(rng.uniform(low, high)))
+    return road_class, config.speed_range[0]
+
+
 def _write_time_major(Q: np.ndarray, cols: np.ndarray, roads: np.ndarray) -> None:
     """``Q[:, :, cols] = roads[:, :, :T+1]`` transposed (``roads`` (m, n_c, N), a chunk in cache)."""
     contiguous = cols.size and cols[-1] - cols[0] == cols.size - 1
@@ -59,7 +125,7 @@ def _write_time_major(Q: np.ndarray, cols: np.ndarray, roads: np.ndarray) -> Non
 
 
 def sample_batch(
-    plant: Plant,
+    plant: EpisodeSource,
     rngs: Sequence[np.random.Generator],
     options: Mapping[str, Any] | None,
     Q: np.ndarray,
@@ -67,7 +133,7 @@ def sample_batch(
 ) -> EpisodeDraws:
     """Draw one episode per generator ``rngs[j]`` for the environments ``cols[j]`` and write its road into
     ``Q[:, :, cols[j]]`` (``Q`` (T+1, n_c, n_env)); the rest is returned (:class:`EpisodeDraws`)."""
-    opts = plant.parse_options(options)
+    opts = parse_reset_options(options)
     profile = plant.road_profile
     if profile is not None:
         if opts[0] is not None:
@@ -75,7 +141,7 @@ def sample_batch(
                 "reset option road_class does not apply: the environment drives its road_profile"
             )
         opts = (plant.profile_class, opts[1])  # no class draw: the profile is the road
-    drawn = [plant._class_and_speed(rng, *opts) for rng in rngs]
+    drawn = [draw_class_and_speed(rng, plant.config, *opts) for rng in rngs]
     n, T1, geo = len(rngs), plant.n_steps + 1, plant.geometry
     speed = np.array([v for _, v in drawn])
     cols = np.asarray(cols, dtype=np.intp)
@@ -106,7 +172,7 @@ def sample_batch(
 
 
 def _finish(
-    plant: Plant,
+    plant: EpisodeSource,
     rngs: Sequence[np.random.Generator],
     drawn: list[tuple[str, float]],
     speed: np.ndarray,

@@ -24,35 +24,49 @@ suspension is on its jounce bumper or rebound stop (``"jounce_bumper"``, ``"rebo
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from road_env.vehicle import NonlinearModel
 from road_env.vehicle.nonlinear_step import EVENT_NAMES, NonlinearDiscrete, StepState
 
-if TYPE_CHECKING:
-    from road_env.envs.plant import Plant
-
 __all__ = ["EVENT_NAMES", "NonlinearPlant"]
 
 
 class NonlinearPlant:
-    """The nonlinear time loop for one :class:`~road_env.envs.plant.Plant` (batches laid out ``(N, ...)``)."""
+    """The nonlinear time loop of one environment's plant (batches laid out ``(N, ...)``).
 
-    def __init__(self, plant: Plant, model: NonlinearModel) -> None:
-        self.plant = plant
+    ``dt`` [s]; ``sensors`` the observed channels (``"speed"`` rows are zero); ``channels`` the plant's output
+    channels without ``"speed"`` (the observed vehicle channels, then the reward channels); ``control`` one of
+    :data:`~road_env.envs.config.CONTROL_MODES`; ``c_passive`` (n_c,) the passive damping rates [N·s/m];
+    ``damping`` maps clipped semi-active actions (N, n_c) to commanded rates [N·s/m]; ``max_force`` (n_c,) the
+    actuator force of action 1 [N].
+    """
+
+    def __init__(
+        self,
+        model: NonlinearModel,
+        dt: float,
+        sensors: Sequence[str],
+        channels: Sequence[str],
+        control: str,
+        c_passive: np.ndarray,
+        damping: Callable[[np.ndarray], np.ndarray],
+        max_force: np.ndarray,
+    ) -> None:
         self.model = model
-        self.stepper = NonlinearDiscrete(model, plant.dt, plant.ss.channels, plant.control == "semi_active")
+        self.dt, self.control = dt, control
+        self.c_passive, self.damping, self.max_force = c_passive, damping, max_force
+        self.stepper = NonlinearDiscrete(model, dt, tuple(channels), control == "semi_active")
         j = 0
         rows = []
-        for c in plant.sensors:  # plant output row → stepper channel (−1: the speed row, zero)
+        for c in sensors:  # plant output row → stepper channel (−1: the speed row, zero)
             rows.append(-1 if c == "speed" else j)
             j += c != "speed"
-        rows += list(range(j, len(plant.ss.channels)))
+        rows += list(range(j, len(channels)))
         self._rows = np.array(rows)
         self._speed_rows = self._rows < 0
-        self._c_passive = plant.c_passive[:, None]
 
     def _outputs(self, s: StepState, q: np.ndarray, qd: np.ndarray, f_act: np.ndarray | None) -> np.ndarray:
         """Clean output rows (N, n_out) of the plant for the stepper state ``s``; ``q``, ``qd`` (n_c, N)."""
@@ -63,7 +77,7 @@ class NonlinearPlant:
     def initial(self, q0: np.ndarray, q1: np.ndarray) -> tuple[StepState, np.ndarray]:
         """Static equilibrium on the roads ``q0`` (N, n_c) and the outputs there (N, n_out), with the road
         slope of the first step (``q1`` the next sample) and no actuator force, as the linear plant."""
-        q0c, qd = q0.T, ((q1 - q0) / self.plant.dt).T
+        q0c, qd = q0.T, ((q1 - q0) / self.dt).T
         s = self.stepper.initial(np.ascontiguousarray(q0c), np.ascontiguousarray(qd))
         return s, self._outputs(s, q0c, qd, None)
 
@@ -71,15 +85,14 @@ class NonlinearPlant:
         self, s: StepState, q0: np.ndarray, q1: np.ndarray, action: np.ndarray | None
     ) -> tuple[StepState, np.ndarray]:
         """One step for clipped ``action`` (N, n_c) (None in passive mode): new state and outputs (N, n_out)."""
-        p = self.plant
         kappa = f_act = None
-        if action is not None and p.control == "semi_active":
-            kappa = (p.damping(action) / p.c_passive).T  # (c_cmd / c_passive) scales the damper curve
+        if action is not None and self.control == "semi_active":
+            kappa = (self.damping(action) / self.c_passive).T  # (c_cmd / c_passive) scales the damper curve
         elif action is not None:
-            f_act = (p.max_force * action).T
+            f_act = (self.max_force * action).T
         q0c, q1c = np.ascontiguousarray(q0.T), np.ascontiguousarray(q1.T)
         s = self.stepper.step(s, q0c, q1c, kappa, f_act)
-        return s, self._outputs(s, q1c, (q1c - q0c) / p.dt, f_act)
+        return s, self._outputs(s, q1c, (q1c - q0c) / self.dt, f_act)
 
     def events(self, s: StepState) -> dict[str, np.ndarray]:
         """Per-corner event flags at the state ``s``, each (N, n_c) bool (see the module docstring)."""

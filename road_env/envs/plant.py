@@ -61,13 +61,13 @@ from road_env.envs.config import (
     EnvConfig,
     dampers_per_corner,
 )
-from road_env.envs.episodes import sample_batch
+from road_env.envs.episodes import RESET_OPTIONS, sample_batch
 from road_env.envs.nonlinear_plant import NonlinearPlant
-from road_env.road import DEFAULT_BAND, RoadProfile, gd_n0
+from road_env.road import DEFAULT_BAND, RoadProfile
 from road_env.road.wheels import WheelGeometry, profile_fit
 from road_env.simulate import initial_state
 from road_env.spectral import channel_rms
-from road_env.validation import SPEED_RANGE_KMH, check_memory, in_range
+from road_env.validation import check_memory
 from road_env.vehicle import (
     SecondOrderModel,
     as_nonlinear,
@@ -105,9 +105,6 @@ CHANNEL_RANGE: dict[str, float] = {
     "tire_defl": 2.0,  # m
     "tire_force": 1e6,  # N
 }
-
-#: Keys accepted in ``reset(options=...)``: one class and/or one speed [km/h] for that episode.
-RESET_OPTIONS: tuple[str, ...] = ("road_class", "speed_kmh")
 
 
 def blas_threads() -> int:
@@ -180,7 +177,10 @@ class Episode:
 
 
 class Plant:
-    """Matrices, spaces and episode sampling for one :class:`~road_env.envs.config.EnvConfig` (immutable)."""
+    """Matrices, spaces and episode sampling for one :class:`~road_env.envs.config.EnvConfig` (immutable).
+
+    Everything is SI: speeds in m/s (``config.speed_range``), forces in N, damping rates in N·s/m.
+    """
 
     def __init__(self, config: EnvConfig) -> None:
         self.config = config
@@ -188,20 +188,37 @@ class Plant:
         self.nonlinear_model = as_nonlinear(config.model, config.vehicle)
         nl = self.nonlinear_model
         self.model: SecondOrderModel = build_model(config.model, config.vehicle) if nl is None else nl.linear
-        model = self.model
         self.n_steps = config.n_steps
         self.dt = config.dt
-        self.n_c = model.n_corners
+        self.n_c = self.model.n_corners
         self.sensors: tuple[str, ...] = config.sensors  # type: ignore[assignment]
         self.n_obs = len(self.sensors)
         self.phys_sensors = tuple(c for c in self.sensors if c != "speed")
         self.speed_index = self.sensors.index("speed") if "speed" in self.sensors else None
+        self._init_state_space()
+        self._init_output_maps()
+        self._init_reward()
+        self._init_observation_space()
+        self._init_actions()
+        self._init_roads()
+        self._rms_cache: dict[float, np.ndarray] = {}
+        self._phys_cols = [i for i, c in enumerate(self.sensors) if c != "speed"]
+        self._rms_interp: tuple[np.ndarray, np.ndarray] | None = None  # log-speed nodes, unit-road RMS
+        #: The nonlinear car's time loop (:mod:`road_env.envs.nonlinear_plant`), None for the linear car.
+        self.nonlinear = None
+        if nl is not None:
+            self.nonlinear = NonlinearPlant(nl, self.dt, self.sensors, self.ss.channels, self.control,
+                                            self.c_passive, self.damping, self.max_force)  # fmt: skip
 
-        # Output channels: observed vehicle channels (in sensor order), then the reward channels.
+    def _init_state_space(self) -> None:
+        """The continuous and discrete models of the observed vehicle channels followed by the reward channels
+        (``ss``, ``dss``; ``ss_car`` without the actuator lag) and of the observed channels alone (``dss_obs``)."""
+        config, model = self.config, self.model
         corners = [f"_{c}" if c else "" for c in model.corner_names]
-        body = [t for t in REWARD_TERMS[config.model] if t.endswith("_acc")]  # heave/pitch/roll_acc channels
+        #: The body-acceleration reward channels (heave/pitch/roll_acc) of this model.
+        self.body_channels = tuple(t for t in REWARD_TERMS[config.model] if t.endswith("_acc"))
         self.reward_channels = (
-            *body,
+            *self.body_channels,
             *(f"tire_force{c}" for c in corners),
             *(f"susp_defl{c}" for c in corners),
         )
@@ -221,26 +238,27 @@ class Plant:
             16.0 * (self.n_steps + 1) * (2 * self.n_x + self.n_c + 3 * self.n_obs + 8),
             "use a shorter duration_s or a larger dt",
         )
-        n_c, dt = self.n_c, config.dt
 
-        # Output rows in sensor order (a ``speed`` row is zero: the speed enters through Episode.offset).
+    def _init_output_maps(self) -> None:
+        """Output rows in sensor order (a ``speed`` row is zero: the speed enters through
+        :attr:`Episode.offset`), then the reward rows: ``C, Dq, Dqd, Df``; the one-step map ``Mx, Mq0, Mq1,
+        Mf`` (module docstring) and the suspension velocity ``Dv``."""
         rows = []
         j = 0
         for c in self.sensors:
             rows.append(None if c == "speed" else j)
             j += c != "speed"
-        n_phys_rew = len(self.phys_sensors)
+        n_phys = len(self.phys_sensors)
 
         def stack(mat: np.ndarray) -> np.ndarray:
             obs = np.array([np.zeros(mat.shape[1]) if r is None else mat[r] for r in rows]).reshape(
                 -1, mat.shape[1]
             )
-            return np.vstack([obs, mat[n_phys_rew:]])
+            return np.vstack([obs, mat[n_phys:]])
 
-        ss = self.ss
+        ss, d, dt, model = self.ss, self.dss, self.dt, self.model
         self.C, self.Dq, self.Dqd, self.Df = (stack(m) for m in (ss.C, ss.Dq, ss.Dqd, ss.Df))
         self.n_out = self.C.shape[0]
-        d = self.dss
         C, Dq, Dqd, Df = self.C, self.Dq, self.Dqd, self.Df
         # y_{k+1} = C x_{k+1} + Dq q_{k+1} + Dqd (q_{k+1} − q_k)/dt + Df f_k, x_{k+1} from the exact step.
         self.Mx = np.vstack([d.Ad, C @ d.Ad])
@@ -252,15 +270,16 @@ class Plant:
             [np.zeros_like(model.D), model.D, np.zeros((self.n_c, self.n_x - 2 * model.n_dof))]
         )
 
-        # Reward: terms = (y_r ⊙ y_r) @ W, last column their weighted sum (reward = −last column).
-        terms = REWARD_TERMS[config.model]
+    def _init_reward(self) -> None:
+        """Reward: terms = (y_r ⊙ y_r) @ W, last column their weighted sum (reward = −last column)."""
+        terms = REWARD_TERMS[self.config.model]
         self.reward_terms = terms
-        w = config.weights
-        n_body = len(body)
+        w = self.config.weights
+        n_c, n_body = self.n_c, len(self.body_channels)
         W = np.zeros((len(self.reward_channels), len(terms) + 1))
         for i, t in enumerate(terms[:n_body]):
             W[i, i] = w[t]  # (acc / 1 SI unit)²
-        load = model.static_load
+        load = self.model.static_load
         for c in range(n_c):
             W[n_body + c, n_body] = w["tire_load"] / (n_c * load[c] ** 2)
             W[n_body + n_c + c, n_body + 1] = w["susp_travel"] / (n_c * TRAVEL_REF**2)
@@ -268,10 +287,11 @@ class Plant:
         self.W = W
         self.reward_slice = slice(self.n_obs, self.n_out)
 
-        # Observation space: sensor full-scale ranges; the speed channel spans the configured speed range.
+    def _init_observation_space(self) -> None:
+        """Sensor full-scale ranges; the speed channel spans the configured speed range [m/s]."""
         lo = np.empty(self.n_obs)
         hi = np.empty(self.n_obs)
-        v_lo, v_hi = config.speed_range
+        v_lo, v_hi = self.config.speed_range
         for i, c in enumerate(self.sensors):
             if c == "speed":
                 lo[i], hi[i] = v_lo, v_hi
@@ -282,21 +302,27 @@ class Plant:
         self.obs_high = hi.astype(np.float32)
         self.observation_space = spaces.Box(self.obs_low, self.obs_high, dtype=np.float32)
 
-        # Actions.
-        self.control = config.control
-        n_d = dampers_per_corner(config.model)
+    def _init_actions(self) -> None:
+        """Action space, semi-active damping map ``c_cmd − c_passive = semi_c1·a − semi_c0`` [N·s/m], active
+        force ``max_force·a`` [N], and the semi-active sub-steps."""
+        n_c, n_d = self.n_c, dampers_per_corner(self.config.model)
+        self.control = self.config.control
         if self.control == "passive":
             self.action_space: spaces.Space[Any] = spaces.Discrete(1)
         else:
             self.action_space = spaces.Box(-1.0, 1.0, shape=(n_c,), dtype=np.float32)
         c_lo, c_hi = SEMI_ACTIVE_DAMPING
-        self.c_passive = model.c_susp.copy()
+        self.c_passive = self.model.c_susp.copy()
         # semi-active: f = (c_passive − c_cmd) ⊙ v_rel with c_cmd = n_d·(c_mid + c_half·a)
         self.semi_c0 = self.c_passive - n_d * 0.5 * (c_lo + c_hi)
         self.semi_c1 = np.full(n_c, n_d * 0.5 * (c_hi - c_lo))
         self.max_force = np.full(n_c, n_d * ACTIVE_MAX_FORCE)
         self._init_semi_active(n_d)
 
+    def _init_roads(self) -> None:
+        """Road band, wheel geometry, a measured profile's class (checked long enough for an episode at the
+        highest speed) and the powers of ``Ad`` for the passive prefix scan."""
+        config, model = self.config, self.model
         self.band = DEFAULT_BAND
         self.geometry = WheelGeometry.of(model)
         self.road_profile: RoadProfile | None = config.road_profile  # type: ignore[assignment]
@@ -315,11 +341,6 @@ class Plant:
         while 2 ** len(powers) <= self.n_steps:
             powers.append(powers[-1] @ powers[-1])
         self._ad_powers = powers
-        self._rms_cache: dict[float, np.ndarray] = {}
-        self._phys_cols = [i for i, c in enumerate(self.sensors) if c != "speed"]
-        self._rms_interp: tuple[np.ndarray, np.ndarray] | None = None  # log-speed nodes, unit-road RMS
-        #: The nonlinear car's time loop (:mod:`road_env.envs.nonlinear_plant`), None for the linear car.
-        self.nonlinear = None if nl is None else NonlinearPlant(self, nl)
 
     def _init_semi_active(self, n_d: int) -> None:
         """Sub-step matrices of the semi-active scheme (module docstring)."""
@@ -420,46 +441,6 @@ class Plant:
         return P, G
 
     # ------------------------------------------------------------------ episodes
-    def parse_options(self, options: Mapping[str, Any] | None) -> tuple[str | None, float | None]:
-        """Validate ``reset`` options: ``road_class`` (one class) and ``speed_kmh`` (one speed [km/h])."""
-        if options is None:
-            return None, None
-        if not isinstance(options, Mapping):
-            raise ValueError(
-                f"reset options must be a dict with keys from {list(RESET_OPTIONS)}, got {options!r}"
-            )
-        unknown = sorted(set(options) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(RESET_OPTIONS)}")
-        cls = options.get("road_class")
-        if cls is not None:
-            gd_n0(cls)
-        speed = options.get("speed_kmh")
-        if speed is not None:
-            speed = in_range("reset option speed_kmh", speed, "km/h", *SPEED_RANGE_KMH)
-        return cls, speed
-
-    def _class_and_speed(
-        self, rng: np.random.Generator, cls_opt: str | None, speed_opt: float | None
-    ) -> tuple[str, float]:
-        """The episode's class and speed [m/s], its first draws (made only where there is a choice)."""
-        cfg = self.config
-        classes: tuple[str, ...] = cfg.road_class  # type: ignore[assignment]
-        if cls_opt is not None:
-            road_class = cls_opt
-        elif len(classes) > 1:
-            road_class = classes[int(rng.integers(len(classes)))]
-        else:
-            road_class = classes[0]
-        low, high = cfg.speed_kmh  # type: ignore[misc]
-        if speed_opt is not None:
-            speed_kmh = speed_opt
-        elif high > low:
-            speed_kmh = float(rng.uniform(low, high))
-        else:
-            speed_kmh = low
-        return road_class, speed_kmh / 3.6
-
     def sample_episode(self, rng: np.random.Generator, options: Mapping[str, Any] | None = None) -> Episode:
         """Draw one episode (class, speed, road, noise) from ``rng``, in the module docstring's order (the
         vector environment's sampler, :func:`road_env.envs.episodes.sample_batch`, for one environment)."""

@@ -42,7 +42,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from road_env.envs.config import EnvConfig
-from road_env.envs.episodes import sample_batch
+from road_env.envs.episodes import parse_reset_options, sample_batch
 from road_env.envs.plant import Episode, Plant, blas_threads, mm
 from road_env.envs.prefetch import PREFETCH_MODES, EpisodePrefetch, prefetch_pool
 from road_env.validation import as_seed, check_memory, real_action
@@ -307,7 +307,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             mask = mask.copy()
         if not self._started and not mask.all():
             raise ValueError("the first reset must reset every sub-environment (no reset_mask)")
-        self.plant.parse_options(opts)  # validate before any random draw
+        parse_reset_options(opts)  # validate before any random draw
         idx = np.flatnonzero(mask)
         for i in idx:
             if seeds[i] is not None:

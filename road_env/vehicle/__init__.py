@@ -36,6 +36,7 @@ from road_env.vehicle.statespace import (
     available_channels,
     channel_unit,
     discretize,
+    sensor_channels,
     state_space,
     with_actuator_lag,
 )
@@ -67,6 +68,7 @@ __all__ = [
     "full_car",
     "half_car",
     "quarter_car",
+    "sensor_channels",
     "state_space",
     "with_actuator_lag",
 ]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -66,6 +67,26 @@ def available_channels(model_name: str) -> tuple[str, ...]:
     for kind in _PER_CORNER:
         names += [f"{kind}_{c}" if c else kind for c in _corner_names(model_name)]
     return tuple(names)
+
+
+def sensor_channels(model_name: str, sensors: Any, name: str = "sensors") -> tuple[str, ...]:
+    """The observed channels ``sensors`` of the model ``model_name`` as a tuple: ``None`` gives
+    :data:`DEFAULT_SENSORS`, a string one channel; each must be ``"speed"`` [m/s] or one of
+    :func:`available_channels`, at least one, none repeated (else ``ValueError`` naming ``name``, the channels
+    and the valid ones). The one check of the environments' ``sensors`` and the simulation's ``channels``."""
+    valid = ("speed", *available_channels(model_name))
+    chosen = DEFAULT_SENSORS[model_name] if sensors is None else sensors
+    chosen = (chosen,) if isinstance(chosen, str) else tuple(chosen)
+    bad = [c for c in chosen if c not in valid]
+    if bad:
+        raise ValueError(
+            f"unknown sensor channel(s) {bad} for the {model_name} car; valid channels: {list(valid)}"
+        )
+    if not chosen:
+        raise ValueError(f"{name} must name at least one channel; valid channels: {list(valid)}")
+    if len(set(chosen)) != len(chosen):
+        raise ValueError(f"{name} must not repeat a channel, got {list(chosen)}")
+    return chosen
 
 
 def channel_unit(channel: str) -> str:

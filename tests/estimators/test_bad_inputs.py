@@ -179,9 +179,9 @@ def test_sensors_given_as_one_string_is_refused():
         WienerEstimator(sensors="heave_acc").fit(np.zeros((500, 1)), np.zeros(500))
 
 
-@pytest.mark.parametrize("speed", [float("nan"), -60.0, float("inf")])
-def test_kalman_refuses_a_non_physical_speed(speed):
-    with pytest.raises(ValueError, match=r"speed_kmh must be finite and > 0 \[km/h\]"):
+@pytest.mark.parametrize("speed", [float("nan"), -60.0, float("inf"), 0.5, 300.0])
+def test_kalman_refuses_a_speed_outside_the_library_range(speed):
+    with pytest.raises(ValueError, match=r"speed_kmh must be in \[1, 250\] km/h"):
         KalmanRoadEstimator(speed_kmh=speed).fit()
 
 

@@ -48,7 +48,7 @@ def test_physical_ranges_are_named(kwargs, message):
 def test_simulate_checks_ranges_memory_and_repeated_channels():
     with pytest.raises(ValueError, match=r"speed_kmh must be in \[1, 250\] km/h"):
         simulate(speed_kmh=1e-6)
-    with pytest.raises(ValueError, match=r"duration_s must be in \[0, 3600\] s"):
+    with pytest.raises(ValueError, match=r"duration_s must be in \(0, 3600\] s"):
         simulate(duration_s=1e6)
     with pytest.raises(ValueError, match=r"would need about .* GiB of memory \(limit 8 GiB\)"):
         simulate(n_records=100_000, duration_s=3600.0)

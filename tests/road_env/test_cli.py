@@ -36,7 +36,8 @@ def test_simulate_prints_summary_and_json(tmp_path):
     ("args", "message"),
     [
         (("simulate", "--road-class", "Z"), "unknown ISO 8608 road class 'Z'"),
-        (("simulate", "--dt", "0"), "argument --dt: must be a finite number in (0, 1] s, got '0'"),
+        (("simulate", "--dt", "0"), "argument --dt: must be in [0.0001, 0.1] s, got '0'"),
+        (("simulate", "--speed-kmh", "0.5"), "argument --speed-kmh: must be in [1, 250] km/h, got '0.5'"),
         (("simulate", "--model", "bus"), "unknown model 'bus'"),
         (("bound", "--sensors", "yaw_acc"), "unknown channel(s) ['yaw_acc']"),
         (("bound", "--speed-kmh", "-5"), "argument --speed-kmh: must be a finite number in (0, 250] km/h"),
