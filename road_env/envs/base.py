@@ -71,22 +71,6 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         self.observation_space = self.plant.observation_space
         self.action_space = self.plant.action_space
 
-        p = self.plant
-        self._passive = p.control == "passive"
-        self._semi = p.control == "semi_active"
-        self._n_steps = p.n_steps
-        self._dt = p.dt
-        self._nx = p.n_x
-        self._obs_end = p.n_x + p.n_obs
-        self._act_shape = (p.n_c,)
-        self._terms = p.reward_terms
-        self._W = p.W
-        self._n_obs = p.n_obs
-        self._sub_m = p.sub_m
-        self._Mx, self._Mf, self._Dv, self._C, self._Df = p.Mx, p.Mf, p.Dv, p.C, p.Df
-        self._c0, self._c1, self._fmax = p.semi_c0, p.semi_c1, p.max_force
-        self._lo, self._hi = p.obs_low, p.obs_high
-        self._nl = p.nonlinear
         self._nl_state: Any = None
         self._episode: Episode | None = None
         self._k = -1
@@ -105,18 +89,15 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         p = self.plant
         ep = p.sample_episode(self.np_random, options)
         self._episode = ep
-        self._q = ep.q
-        self._speed = ep.speed
-        self._class = ep.road_class
         x0 = p.initial_state(ep.q[0])
         events: dict[str, np.ndarray] = {}
-        if self._nl is not None:
-            self._nl_state, y0 = self._nl.initial(ep.q[:1], ep.q[1:2])
+        if p.nonlinear is not None:
+            self._nl_state, y0 = p.nonlinear.initial(ep.q[:1], ep.q[1:2])
             x0 = self._nl_state.x[:, 0].copy()
             self._x = x0
             obs0 = p.clip_obs((y0[0, : p.n_obs] + ep.offset[0]).astype(np.float32))
-            events = {k: v[0] for k, v in self._nl.events(self._nl_state).items()}
-        elif self._passive:
+            events = {k: v[0] for k, v in p.nonlinear.events(self._nl_state).items()}
+        elif p.control == "passive":
             X, Y = p.passive_rollout(ep)
             obs = (Y[:, : p.n_obs] + ep.offset).astype(np.float32)
             self._obs_table = p.clip_obs(obs)
@@ -128,13 +109,13 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
             obs0 = self._obs_table[0].copy()
         else:
             q = ep.q
-            if self._semi:  # road terms of the sub-steps, and of the outputs at the end of each step
+            if p.control == "semi_active":  # road terms of the sub-steps, and of the outputs after each step
                 self._drive = np.ascontiguousarray(p.sub_drive(q[:-1], q[1:]).swapaxes(0, 1))
                 G = mm(q[1:], p.Dq.T) + mm(np.diff(q, axis=0) / p.dt, p.Dqd.T)
                 G[:, : p.n_obs] += ep.offset[1:]
             else:
                 G = mm(q[:-1], p.Mq0.T) + mm(q[1:], p.Mq1.T)
-                G[:, p.n_x : self._obs_end] += ep.offset[1:]
+                G[:, p.n_x : p.n_x + p.n_obs] += ep.offset[1:]
             self._G = G
             self._x = x0
             y0 = p.reset_outputs(ep, x0)
@@ -156,18 +137,19 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance one step ``dt``; see the class docstring of the concrete environment for the spaces."""
         k = self._k
-        if not 0 <= k < self._n_steps:
+        p = self.plant
+        if not 0 <= k < p.n_steps:
             if getattr(self, "_closed", False):
                 raise RuntimeError("step() called after close(); make a new environment")
             raise RuntimeError(
                 "step() called before reset() or after the episode ended (truncated); call reset() first"
             )
         events: dict[str, np.ndarray] = {}
-        if self._nl is not None:
+        if p.nonlinear is not None:
             x, obs, reward, terms, events = self._nl_step(k, action)
             k += 1
             self._k = k
-        elif self._passive:
+        elif p.control == "passive":
             if action.__class__ not in _ZERO_TYPES or action != 0:
                 self._check_passive_action(action)
             k += 1
@@ -178,48 +160,44 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
             reward = self._rewards[k]
             terms = self._term_rows[k]
         else:
-            a = real_action(action)
-            if a.shape != self._act_shape:
-                self._bad_action_shape(action, a)
-            n2 = a @ a
-            if n2 != n2:
-                raise ValueError(f"action contains NaN: {action!r}")
-            a = np.minimum(np.maximum(a, -1.0), 1.0)  # out-of-range actions act as the bound
+            a = self._clipped_action(action)
             x = self._x
-            if self._semi:
-                dc = self._c1 * a - self._c0  # c_cmd − c_passive
-                P, Gf = self.plant.semi_fold(dc)
+            if p.control == "semi_active":
+                dc = p.semi_c1 * a - p.semi_c0  # c_cmd − c_passive
+                P, Gf = p.semi_fold(dc)
                 d = self._drive[k]
-                e = d[:, : self._nx] + d[:, self._nx :] @ Gf
-                for j in range(self._sub_m):
+                nx = p.n_x
+                e = d[:, :nx] + d[:, nx:] @ Gf
+                for j in range(p.sub_m):
                     x = x @ P + e[j]
-                y = self._C @ x - self._Df @ (dc * (self._Dv @ x)) + self._G[k]
+                y = p.C @ x - p.Df @ (dc * (p.Dv @ x)) + self._G[k]
             else:
-                z = self._Mx @ x + self._Mf @ (self._fmax * a) + self._G[k]
-                x = z[: self._nx]
-                y = z[self._nx :]
+                z = p.Mx @ x + p.Mf @ (p.max_force * a) + self._G[k]
+                x = z[: p.n_x]
+                y = z[p.n_x :]
             k += 1
             self._k = k
             self._x = x
-            obs = y[: self._n_obs].astype(np.float32)
-            np.minimum(np.maximum(obs, self._lo, out=obs), self._hi, out=obs)
-            cost = ((y[self._n_obs :] ** 2) @ self._W).tolist()
+            obs = y[: p.n_obs].astype(np.float32)
+            np.minimum(np.maximum(obs, p.obs_low, out=obs), p.obs_high, out=obs)
+            cost = ((y[p.n_obs :] ** 2) @ p.W).tolist()
             reward = -cost.pop()
             terms = cost
-        t = k * self._dt
+        t = k * p.dt
+        ep = self._episode
         info = {
-            "road": self._q[k].copy(),
+            "road": ep.q[k].copy(),  # type: ignore[union-attr]
             "time": t,
-            "distance": self._speed * t,
-            "speed": self._speed,
-            "road_class": self._class,
+            "distance": ep.speed * t,  # type: ignore[union-attr]
+            "speed": ep.speed,  # type: ignore[union-attr]
+            "road_class": ep.road_class,  # type: ignore[union-attr]
             "state": x.copy(),
-            "reward_terms": dict(zip(self._terms, terms, strict=True)),
+            "reward_terms": dict(zip(p.reward_terms, terms, strict=True)),
             **events,
         }
         if self.render_mode == "human":
             self.render()
-        return obs, reward, False, k == self._n_steps, info
+        return obs, reward, False, k == p.n_steps, info
 
     def render(self) -> np.ndarray | None:
         """``"rgb_array"``: a (H, W, 3) uint8 side view; ``"human"``: draws it in a pygame window."""
@@ -238,7 +216,8 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         if self._renderer is None:
             self._renderer = RoadRenderer(self.plant.model, fps=self.metadata["render_fps"])
         ep = self._episode
-        frame = self._renderer.draw(self._x, ep, self._k * self._dt, self._n_steps * self._dt)
+        dt = self.plant.dt
+        frame = self._renderer.draw(self._x, ep, self._k * dt, self.plant.n_steps * dt)
         if self.render_mode == "human":
             self._renderer.show(frame)
             return None
@@ -258,27 +237,34 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         self, k: int, action: Any
     ) -> tuple[np.ndarray, np.ndarray, float, list, dict[str, np.ndarray]]:
         """One step of the nonlinear car: state, observation, reward, reward terms and event flags."""
-        if self._passive:
+        p = self.plant
+        nl = p.nonlinear
+        if p.control == "passive":
             if action.__class__ not in _ZERO_TYPES or action != 0:
                 self._check_passive_action(action)
             a = None
         else:
-            a = real_action(action)
-            if a.shape != self._act_shape:
-                self._bad_action_shape(action, a)
-            if np.isnan(a).any():
-                raise ValueError(f"action contains NaN: {action!r}")
-            a = np.minimum(np.maximum(a, -1.0), 1.0)[None]  # out-of-range actions act as the bound
-        nl = self._nl
-        self._nl_state, y = nl.step(self._nl_state, self._q[k : k + 1], self._q[k + 1 : k + 2], a)  # type: ignore[union-attr]
+            a = self._clipped_action(action)[None]
+        q = self._episode.q  # type: ignore[union-attr]
+        self._nl_state, y = nl.step(self._nl_state, q[k : k + 1], q[k + 1 : k + 2], a)  # type: ignore[union-attr]
         x = self._nl_state.x[:, 0].copy()
         self._x = x
-        obs = (y[0, : self._n_obs] + self._episode.offset[k + 1]).astype(np.float32)  # type: ignore[union-attr]
-        np.minimum(np.maximum(obs, self._lo, out=obs), self._hi, out=obs)
-        cost = ((y[0, self._n_obs :] ** 2) @ self._W).tolist()
+        obs = (y[0, : p.n_obs] + self._episode.offset[k + 1]).astype(np.float32)  # type: ignore[union-attr]
+        np.minimum(np.maximum(obs, p.obs_low, out=obs), p.obs_high, out=obs)
+        cost = ((y[0, p.n_obs :] ** 2) @ p.W).tolist()
         reward = -cost.pop()
         events = {key: v[0] for key, v in nl.events(self._nl_state).items()}  # type: ignore[union-attr]
         return x, obs, reward, cost, events
+
+    def _clipped_action(self, action: Any) -> np.ndarray:
+        """A semi-active or active action as float64 of shape (n_c,), clipped to [−1, 1] (NaN refused)."""
+        a = real_action(action)
+        if a.shape != (self.plant.n_c,):
+            self._bad_action_shape(action, a)
+        n2 = a @ a
+        if n2 != n2:
+            raise ValueError(f"action contains NaN: {action!r}")
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # out-of-range actions act as the bound
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -302,7 +288,7 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
 
     def _bad_action_shape(self, action: Any, a: np.ndarray) -> None:
         raise ValueError(
-            f"{self.config.control} action must have shape {self._act_shape} (one value in [-1, 1] per "
+            f"{self.config.control} action must have shape {(self.plant.n_c,)} (one value in [-1, 1] per "
             "corner "
             f"{self.plant.model.corner_names}), got shape {a.shape}: {action!r}"
         )

@@ -33,7 +33,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.fft
@@ -45,8 +45,16 @@ from .measured import coherent_right_track
 from .profile import RoadProfile, interp_uniform
 from .psd import fit_class
 
-if TYPE_CHECKING:
-    from .synthesis_work import SynthesisWork
+
+class SpectraWork(Protocol):
+    """The reusable buffers :func:`road_spectra` writes into (:class:`~road_env.road.synthesis_work.SynthesisWork`)."""
+
+    spectra: np.ndarray
+
+    def polar(self, plan: SpeedPlan, n: int) -> Any: ...
+
+    def mix(self, plan: SpeedPlan, n: int) -> np.ndarray: ...
+
 
 __all__ = [
     "SpeedPlan",
@@ -182,7 +190,7 @@ def road_spectra(
     u: NDArray[np.float64],
     gd: NDArray[np.float64],
     out: NDArray[np.complex128] | None = None,
-    work: SynthesisWork | None = None,
+    work: SpectraWork | None = None,
 ) -> NDArray[np.complex128]:
     """``rfft`` half spectra (n, n_c, n_bins) of the road under each corner from uniforms ``u`` (n, n_tracks,
     n_in, 2) and Gd(n0) ``gd`` (n,) [m³]; zero outside the in-band bins (into ``out`` if given, else into
