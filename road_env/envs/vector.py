@@ -93,22 +93,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         prefetch: str = "thread",
         **kwargs: Any,
     ) -> None:
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
-        if prefetch not in PREFETCH_MODES:
-            raise ValueError(f"prefetch must be one of {list(PREFETCH_MODES)}, got {prefetch!r}")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if self.MODEL is not None:
-            if kwargs.get("model", self.MODEL) != self.MODEL:
-                raise ValueError(
-                    f"{type(self).__name__} is the {self.MODEL} car; got model={kwargs['model']!r}"
-                )
-            kwargs["model"] = self.MODEL
-        if render_mode == "human":
-            raise ValueError(
-                "the vector environments render as 'rgb_array' only (one frame per sub-environment)"
-            )
+        self._check_arguments(num_envs, precision, prefetch, render_mode, kwargs)
         self.config = EnvConfig.from_kwargs(render_mode=render_mode, **kwargs)
         self.plant = p = Plant(self.config)
         self.render_mode = render_mode
@@ -118,32 +103,17 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.observation_space = batch_space(p.observation_space, n)
         self.single_action_space = p.action_space
         self.action_space = batch_space(p.action_space, n)
-
         self._closed = False
-        T = p.n_steps
         check_memory(
-            f"{n} sub-environments of {T + 1} steps",
-            8.0 * 2 * n * (T + 1) * (p.n_c + p.n_obs),  # the episodes' roads and offsets, and the next ones
+            f"{n} sub-environments of {p.n_steps + 1} steps",
+            8.0
+            * 2
+            * n
+            * (p.n_steps + 1)
+            * (p.n_c + p.n_obs),  # the episodes' roads and offsets, and the next ones
             "use fewer sub-environments, a shorter duration_s or a larger dt",
         )
-        if max_episode_steps is None:
-            self.horizon = T
-        else:
-            if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)):
-                raise ValueError(
-                    f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}"
-                )
-            if max_episode_steps < 1:
-                raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
-            if max_episode_steps < T:
-                warnings.warn(
-                    f"max_episode_steps={max_episode_steps} cuts episodes before duration_s/dt = {T} steps; "
-                    "pass "
-                    f"max_episode_steps={T} to keep the whole duration",
-                    stacklevel=2,
-                )
-            self.horizon = min(T, int(max_episode_steps))
-
+        self.horizon = _horizon(max_episode_steps, p.n_steps)
         self._passive = p.control == "passive"
         self._semi = p.control == "semi_active"
         nx, nc, no = p.n_x, p.n_c, p.n_obs
@@ -153,37 +123,8 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._nl = p.nonlinear  # the nonlinear car's time loop, or None
         self._nl_state: Any = None  # its batched state (road_env.vehicle.nonlinear_step.StepState)
         self._nl_start: Any = None  # the state of the sub-environments last reset
-        # Time-major episode data, so that a step's slice is contiguous: road (T+1, n_c, n), observation
-        # offset (noise, speed) (T+1, n, n_obs). While every sub-environment is at the same step k (the usual
-        # case: episodes have equal lengths) a step reads plain slices; otherwise it gathers per
-        # sub-environment.
-        self._Q = np.zeros((T + 1, nc, n))  # road (time, corner, sub-environment): Q[k].T is (n, n_c)
-        self._Qn = np.zeros_like(self._Q)  # the next episodes' roads, prepared while stepping
-        # Noise offsets are stored only if there is noise; otherwise the offset is a per-episode constant (the
-        # speed for a ``speed`` channel, else zero).
-        self._noisy = p.config.sensor_noise > 0 and bool(p.phys_sensors)
-        self._O = np.zeros((T + 1, n, no)) if self._noisy else np.zeros((0, n, no))
-        self._On = np.zeros_like(self._O)
-        self._Of = self._O.reshape(-1, no)
-        self._const = np.zeros((n, no))
-        self._add_const = p.speed_index is not None
-        # passive fast path (_step_passive), feature-major so that every array op runs along the
-        # sub-environments: [x_{k+1}; y_{k+1}] = [Mq0 Mq1 Mx] [q_k; q_{k+1}; x_k]. Two buffers of rows
-        # [road (2 n_c); state (n_x); outputs (n_out)] take turns: a step reads rows [:2 n_c + n_x] of one and
-        # its product lands in rows [2 n_c:] of the other, so the new state is already in place for the next
-        # step (no copies of the state between steps).
-        # the precision applies to the passive linear step only (the other modes step in float64)
-        dtype = np.dtype(precision if self._passive and self._nl is None else "float64")
-        self._M = np.hstack([p.Mq0, p.Mq1, p.Mx]).astype(dtype)
-        rows = 2 * nc + nx + p.n_out
-        self._bufs = (np.zeros((rows, n), dtype), np.zeros((rows, n), dtype))
-        # split the step's product into single-thread blocks (while BLAS runs on several threads)
-        self._split = True
-        self._cur = 0  # the buffer whose state rows hold the state (when self._X is a view of them)
-        self._X = self._bufs[0][2 * nc : 2 * nc + nx].T  # a view of its buffer rows (see _step_passive)
-        # reward rows of the product → [terms; −cost]: the last row is the reward itself
-        self._WrT = np.ascontiguousarray(np.hstack([p.W[:, :-1], -p.W[:, -1:]]).T)
-        self._lo, self._hi = p.obs_low[:, None].astype(dtype), p.obs_high[:, None].astype(dtype)
+        self._init_episode_buffers()
+        self._init_fast_path(precision)
         self._cols = np.arange(n)
         self._all = np.ones(n, dtype=bool)
         self._true, self._false = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)  # never handed out: copies
@@ -201,6 +142,64 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._next: EpisodePrefetch | None = None
         self.prefetch = prefetch
         self._pool: Any = None  # the prefetch's worker thread (prefetch="thread"), made when first needed
+
+    def _check_arguments(
+        self, num_envs: Any, precision: str, prefetch: str, render_mode: str | None, kwargs: dict[str, Any]
+    ) -> None:
+        """The vector-only keywords; fixes ``kwargs["model"]`` to :attr:`MODEL` (refusing another model)."""
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
+        if prefetch not in PREFETCH_MODES:
+            raise ValueError(f"prefetch must be one of {list(PREFETCH_MODES)}, got {prefetch!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if self.MODEL is not None:
+            if kwargs.get("model", self.MODEL) != self.MODEL:
+                raise ValueError(
+                    f"{type(self).__name__} is the {self.MODEL} car; got model={kwargs['model']!r}"
+                )
+            kwargs["model"] = self.MODEL
+        if render_mode == "human":
+            raise ValueError(
+                "the vector environments render as 'rgb_array' only (one frame per sub-environment)"
+            )
+
+    def _init_episode_buffers(self) -> None:
+        """Time-major episode data, so that a step's slice is contiguous: road (T+1, n_c, n), observation
+        offset (noise, speed) (T+1, n, n_obs), and the next episodes' (prepared while stepping). While every
+        sub-environment is at the same step k (the usual case: episodes have equal lengths) a step reads plain
+        slices; otherwise it gathers per sub-environment. Noise offsets are stored only if there is noise;
+        otherwise the offset is a per-episode constant (the speed for a ``speed`` channel, else zero)."""
+        p, n = self.plant, self.num_envs
+        T1, no = p.n_steps + 1, p.n_obs
+        self._Q = np.zeros((T1, p.n_c, n))  # road (time, corner, sub-environment): Q[k].T is (n, n_c)
+        self._Qn = np.zeros_like(self._Q)
+        self._noisy = p.config.sensor_noise > 0 and bool(p.phys_sensors)
+        self._O = np.zeros((T1, n, no)) if self._noisy else np.zeros((0, n, no))
+        self._On = np.zeros_like(self._O)
+        self._Of = self._O.reshape(-1, no)
+        self._const = np.zeros((n, no))
+        self._add_const = p.speed_index is not None
+
+    def _init_fast_path(self, precision: str) -> None:
+        """Buffers of the passive fast path (:meth:`_step_passive`), feature-major so that every array op runs
+        along the sub-environments: ``[x_{k+1}; y_{k+1}] = [Mq0 Mq1 Mx] [q_k; q_{k+1}; x_k]``. Two buffers of
+        rows ``[road (2 n_c); state (n_x); outputs (n_out)]`` take turns: a step reads rows ``[:2 n_c + n_x]``
+        of one and its product lands in rows ``[2 n_c:]`` of the other, so the new state is already in place
+        for the next step (no copies of the state between steps). ``precision`` applies to the passive linear
+        step only (the other modes step in float64)."""
+        p, n, nc, nx = self.plant, self.num_envs, self._nc, self._nx
+        dtype = np.dtype(precision if self._passive and self._nl is None else "float64")
+        self._M = np.hstack([p.Mq0, p.Mq1, p.Mx]).astype(dtype)
+        rows = 2 * nc + nx + p.n_out
+        self._bufs = (np.zeros((rows, n), dtype), np.zeros((rows, n), dtype))
+        # split the step's product into single-thread blocks (while BLAS runs on several threads)
+        self._split = True
+        self._cur = 0  # the buffer whose state rows hold the state (when self._X is a view of them)
+        self._X = self._bufs[0][2 * nc : 2 * nc + nx].T  # a view of its buffer rows (see _step_passive)
+        # reward rows of the product → [terms; −cost]: the last row is the reward itself
+        self._WrT = np.ascontiguousarray(np.hstack([p.W[:, :-1], -p.W[:, -1:]]).T)
+        self._lo, self._hi = p.obs_low[:, None].astype(dtype), p.obs_high[:, None].astype(dtype)
 
     # ------------------------------------------------------------------ episodes
     def _start(self, idx: np.ndarray, options: dict[str, Any] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -330,27 +329,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             raise RuntimeError("step() called after close(); make a new environment")
         if not self._started:
             raise RuntimeError("step() called before reset(); call reset() first")
-        p = self.plant
-        n, nc = self.num_envs, self._nc
-        if self._passive:
-            a = np.asarray(actions)
-            if a.shape != (n,) or a.dtype.kind not in "biuf" or np.count_nonzero(a):
-                raise ValueError(
-                    f"passive mode takes the do-nothing action 0 for each of the {n} sub-environments "
-                    f"(shape ({n},)), got {actions!r}"
-                )
-        else:
-            a = real_action(actions)
-            if a.shape != (n, nc):
-                raise ValueError(
-                    f"{p.control} actions must have shape ({n}, {nc}) (one value in [-1, 1] per "
-                    "sub-environment "
-                    f"and corner {p.model.corner_names}), got shape {a.shape}"
-                )
-            if np.isnan(a).any():
-                raise ValueError("actions contain NaN")
-            a = np.clip(a, -1.0, 1.0)  # out-of-range actions act as the bound
-
+        a = self._checked_actions(actions)
         done = self._prev_done
         kc = self._k_common
         if self._passive and self._nl is None and kc is not None and not np.count_nonzero(done):
@@ -359,41 +338,25 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if reset_idx.size:
             x0, obs0 = self._start(reset_idx, None)
             self._sync()
-
         kc = self._k_common
         if kc is not None:  # slices of the time-major episode data
             q0, q1 = self._Q[kc].T, self._Q[kc + 1].T
             off = self._O[kc + 1] if self._noisy else self._const
         else:
+            n = self.num_envs
             q0, q1 = self._Q[self._k, :, self._cols], self._Q[self._k + 1, :, self._cols]
             off = self._Of[self._k * n + self._cols + n] if self._noisy else self._const
-        X = self._X
-        nx, no = self._nx, self._no
-        nl_state = None
-        if self._nl is not None:
-            nl_state, Y = self._nl.step(self._nl_state, q0, q1, None if self._passive else a)
-            X1 = np.ascontiguousarray(nl_state.x.T)
-        elif self._semi:
-            dc = p.delta_damping(a)
-            X1 = p.semi_step(X, dc, p.sub_drive(q0, q1))
-            Y = p.outputs(X1, q1, (q1 - q0) / p.dt, -dc * mm(X1, self._DvT))
-        else:
-            Z = mm(X, self._MxT)
-            Z += mm(q0, self._Mq0T)
-            Z += mm(q1, self._Mq1T)
-            if not self._passive:
-                Z += mm(p.max_force * a, self._MfT)
-            X1 = np.ascontiguousarray(Z[:, :nx])
-            Y = Z[:, nx:]
+        X1, Y, nl_state = self._advance(q0, q1, a)
+        no = self._no
         obs = (Y[:, :no] + off).astype(np.float32)
-        p.clip_obs(obs)
-        cost = p.reward(Y[:, no:])
+        self.plant.clip_obs(obs)
+        cost = self.plant.reward(Y[:, no:])
         reward = -cost[:, -1]
         k = self._k + 1
         truncated = k >= self.horizon
-        terminated = np.zeros(n, dtype=bool)
+        terminated = np.zeros(self.num_envs, dtype=bool)
         road = q1.copy()
-        if reset_idx.size:
+        if reset_idx.size:  # next-step autoreset: these return their new episode's first sample
             X1[reset_idx] = x0
             obs[reset_idx] = obs0
             reward[reset_idx] = 0.0
@@ -417,6 +380,45 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if self._next is not None and self._k_common is not None:
             self._next.advance(self._k_common)
         return obs.copy(), reward, terminated, truncated, info
+
+    def _checked_actions(self, actions: Any) -> np.ndarray:
+        """Passive: the do-nothing actions, checked; else float64 actions (n, n_c) clipped to [−1, 1]."""
+        p, n, nc = self.plant, self.num_envs, self._nc
+        if self._passive:
+            a = np.asarray(actions)
+            if a.shape != (n,) or a.dtype.kind not in "biuf" or np.count_nonzero(a):
+                raise ValueError(
+                    f"passive mode takes the do-nothing action 0 for each of the {n} sub-environments "
+                    f"(shape ({n},)), got {actions!r}"
+                )
+            return a
+        a = real_action(actions)
+        if a.shape != (n, nc):
+            raise ValueError(
+                f"{p.control} actions must have shape ({n}, {nc}) (one value in [-1, 1] per sub-environment "
+                f"and corner {p.model.corner_names}), got shape {a.shape}"
+            )
+        if np.isnan(a).any():
+            raise ValueError("actions contain NaN")
+        return np.clip(a, -1.0, 1.0)  # out-of-range actions act as the bound
+
+    def _advance(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+        """One step of every sub-environment from the roads ``q0``, ``q1`` (n, n_c) with actions ``a``: the new
+        states (n, n_x), clean outputs (n, n_out) and, for the nonlinear car, its new time-loop state."""
+        p, X, nx = self.plant, self._X, self._nx
+        if self._nl is not None:
+            nl_state, Y = self._nl.step(self._nl_state, q0, q1, None if self._passive else a)
+            return np.ascontiguousarray(nl_state.x.T), Y, nl_state
+        if self._semi:
+            dc = p.delta_damping(a)
+            X1 = p.semi_step(X, dc, p.sub_drive(q0, q1))
+            return X1, p.outputs(X1, q1, (q1 - q0) / p.dt, -dc * mm(X1, self._DvT)), None
+        Z = mm(X, self._MxT)
+        Z += mm(q0, self._Mq0T)
+        Z += mm(q1, self._Mq1T)
+        if not self._passive:
+            Z += mm(p.max_force * a, self._MfT)
+        return np.ascontiguousarray(Z[:, :nx]), Z[:, nx:], None
 
     def _step_passive(self, kc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """The passive step while every sub-environment is at step ``kc`` and none resets.
@@ -557,6 +559,23 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         state = self.__dict__.copy()
         state["_pool"] = None
         return state
+
+
+def _horizon(max_episode_steps: Any, n_steps: int) -> int:
+    """Steps before truncation: ``min(max_episode_steps, n_steps)`` (warning when it cuts episodes short)."""
+    if max_episode_steps is None:
+        return n_steps
+    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)):
+        raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
+    if max_episode_steps < 1:
+        raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
+    if max_episode_steps < n_steps:
+        warnings.warn(
+            f"max_episode_steps={max_episode_steps} cuts episodes before duration_s/dt = {n_steps} steps; pass "
+            f"max_episode_steps={n_steps} to keep the whole duration",
+            stacklevel=3,
+        )
+    return min(n_steps, int(max_episode_steps))
 
 
 class FullCarVectorEnv(RoadVectorEnv):
