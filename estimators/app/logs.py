@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from road_env.validation import m_s_to_kmh
+
 from .tables import detect_delimiter, open_table, read_columns
 
 __all__ = ["GRAVITY", "LogData", "detect_delimiter", "read_header", "read_log"]
@@ -206,12 +208,12 @@ def _check_units(path: Path, cols: dict[str, np.ndarray], notes: list[str]) -> N
         med = float(np.median(v))
         if _SPEED_NOTE < med <= _SPEED_MAX:
             notes.append(
-                f"median speed {med:.4g} m/s = {med * 3.6:.4g} km/h is high; if the speed column is in km/h, "
+                f"median speed {med:.4g} m/s = {m_s_to_kmh(med):.4g} km/h is high; if the speed column is in km/h, "
                 "divide it by 3.6"
             )
         if med > _SPEED_MAX:
             raise ValueError(
-                f"{path}: median speed {med:.4g} m/s (= {med * 3.6:.4g} km/h) is implausible; is the speed "
+                f"{path}: median speed {med:.4g} m/s (= {m_s_to_kmh(med):.4g} km/h) is implausible; is the speed "
                 "column in km/h? It must be in m/s"
             )
 

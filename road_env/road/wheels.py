@@ -39,6 +39,8 @@ import numpy as np
 import scipy.fft
 from numpy.typing import NDArray
 
+from road_env.validation import m_s_to_kmh
+
 from .gaussian import polar_parts
 from .iso8608 import DEFAULT_BAND, W, coherence, psd_integral, validate_band
 from .measured import coherent_right_track
@@ -305,7 +307,7 @@ def profile_wheel_roads(
     if need > profile.length * (1 + 1e-12):
         raise ValueError(
             f"the road profile is {profile.length:.6g} m long, but {n_samples - 1} steps of {dt:g} s at "
-            f"{speeds.max() * 3.6:.6g} km/h plus the wheelbase {geometry.wheelbase:g} m need {need:.6g} m; "
+            f"{m_s_to_kmh(speeds.max()):.6g} km/h plus the wheelbase {geometry.wheelbase:g} m need {need:.6g} m; "
             "shorten duration_s or lower the speed"
         )
     left = profile.elevation[0]
