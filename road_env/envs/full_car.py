@@ -115,10 +115,12 @@ class FullCarEnv(RoadEnv):
     ```
 
     * ``road_class``: ISO 8608 class ``"A"`` … ``"H"``, or a tuple drawn uniformly per episode.
-    * ``speed_kmh``: speed [km/h] in (0, 250], or a ``(low, high)`` range drawn uniformly per episode.
-    * ``dt``: step [s] (> 0); ``duration_s``: episode length [s] (> 0).
+    * ``speed_kmh``: speed [km/h] in [1, 250], or a ``(low, high)`` range drawn uniformly per episode.
+    * ``dt``: step [s] in [1e-4, 0.1]; ``duration_s``: episode length [s] in (0, 3600].
     * ``sensors``: observed channels (see Observation Space).
     * ``sensor_noise``: noise std as a fraction of each channel's RMS (>= 0).
+
+    The ranges are :data:`road_env.validation.PARAMETER_CONSTRAINTS`, the ones ``road-env simulate`` accepts.
     * ``control``: ``"passive"``, ``"semi_active"`` or ``"active"``.
     * ``vehicle``: a :class:`road_env.vehicle.FullCarParams` (or a dict of its fields); default the paper's
       car. ``"nonlinear"`` or a :class:`road_env.vehicle.NonlinearFullCarParams` drives the nonlinear car
@@ -126,9 +128,9 @@ class FullCarEnv(RoadEnv):
       docs/vehicle_nonlinear.md) in every control mode: semi-active scales the measured damper curve between
       its soft (500 N·s/m) and hard (6000 N·s/m) ends, active adds the actuator to the nonlinear damper.
     * ``reward_weights``: weight per reward term (missing terms keep their defaults, see Rewards).
-    * ``actuator_lag_s``: with ``control="active"`` on the linear car, the time constant [s] of a first-order
-      lag between the commanded and the acting force of each actuator (0, the default: none); the acting
-      forces [N] then follow the velocities in ``info["state"]``.
+    * ``actuator_lag_s``: with ``control="active"`` on the linear car, the time constant [s] in [0, 1] of a
+      first-order lag between the commanded and the acting force of each actuator (0, the default: none); the
+      acting forces [N] then follow the velocities in ``info["state"]``.
     * ``render_mode``: ``None``, ``"rgb_array"`` (a 600×400 side view, NumPy only) or ``"human"`` (pygame,
       ``pip install road-env[render]``); ``render_fps = 1/dt``.
 

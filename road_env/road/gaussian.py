@@ -3,7 +3,8 @@
 Why not ``Generator.standard_normal``: on the 2-core reference machine NumPy's ziggurat costs about 10 ns per
 normal, while a uniform double costs about 2 ns and the transcendental functions below run vectorised (SIMD), so
 the transform costs about 3.5 ns per normal. Synthesising a road and its sensor noise draws about four normals per
-time sample and record, so the draws were the largest single cost of a simulation or an environment reset.
+time sample and record, so with ``standard_normal`` the draws would be the largest single cost of a simulation
+or an environment reset.
 
 Method
 ------
