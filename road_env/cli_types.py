@@ -94,7 +94,10 @@ def param_type(name: str) -> Callable[[str], float]:
     interval = PARAMETER_CONSTRAINTS[name]
 
     def parse(text: str) -> float:
-        v = _float(text)
+        try:
+            v = _float(text)
+        except argparse.ArgumentTypeError:
+            v = math.nan
         if not interval.contains(v):
             _fail(f"must be in {interval}, got {text!r}")
         return v

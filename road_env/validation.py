@@ -77,7 +77,9 @@ class Interval:
     def check(self, name: str, value: Any) -> float:
         """``value`` as a float if it is a real number in the range; else ``ValueError`` naming ``name``, the
         range with its unit and the value."""
-        v = real_number(name, value, self.unit)
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a real number in {self}, got {value!r}")
+        v = float(value)
         if not self.contains(v):
             raise ValueError(f"{name} must be in {self}, got {value!r}")
         return v
