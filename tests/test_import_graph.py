@@ -165,15 +165,7 @@ GRAPH = import_graph()
 
 SCOPES = [
     pytest.param("road_env", ("road_env.envs",), id="road_env"),
-    pytest.param(
-        "road_env.envs",
-        (),
-        id="road_env.envs",
-        marks=pytest.mark.xfail(
-            strict=False,
-            reason="road_env.envs: plant <-> episodes <-> nonlinear_plant is being fixed on another branch",
-        ),
-    ),
+    pytest.param("road_env.envs", (), id="road_env.envs"),
     pytest.param("estimators", (), id="estimators"),
     pytest.param(
         "agents",
