@@ -17,12 +17,13 @@ from road_env.cli_types import (
     output_file,
     output_folder,
     pair_of_floats,
+    param_type,
 )
 from road_env.parallel import add_arguments as add_parallel_arguments
 from road_env.parallel import engine_from_args
 
 _JSON = output_file((".json",))
-_SPEED = float_in(0.0, 250.0, low_open=True, unit="km/h")
+_SPEED = param_type("speed_kmh")
 
 
 def _configure_train(p: argparse.ArgumentParser) -> None:

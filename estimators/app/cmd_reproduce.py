@@ -13,10 +13,11 @@ from road_env.cli_types import (
     int_at_least,
     output_file,
     output_folder,
+    param_type,
 )
 
 _JSON = output_file((".json",))
-_SPEED = float_in(0.0, 250.0, low_open=True, unit="km/h")
+_SPEED = param_type("speed_kmh")
 
 
 def _configure_reproduce(p: argparse.ArgumentParser) -> None:

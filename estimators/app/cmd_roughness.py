@@ -10,10 +10,11 @@ from road_env.cli_types import (
     float_in,
     int_at_least,
     output_file,
+    param_type,
 )
 
 _JSON = output_file((".json",))
-_SPEED = float_in(0.0, 250.0, low_open=True, unit="km/h")
+_SPEED = param_type("speed_kmh")
 
 
 def _configure_roughness(p: argparse.ArgumentParser) -> None:

@@ -22,6 +22,7 @@ from estimators.band import REFERENCE_CUTOFF_M, reference_power_gain
 from road_env.road import DEFAULT_BAND, validate_band
 from road_env.road.iso8608 import as_gd_n0
 from road_env.spectral import channel_rms, frequency_grid, track_cross_spectrum, track_response
+from road_env.validation import kmh_to_m_s
 from road_env.vehicle import FullCarParams, HalfCarParams, QuarterCarParams, build_model, state_space
 
 __all__ = ["Bound", "physical_limit"]
@@ -103,7 +104,7 @@ def physical_limit(
     chans = tuple(c for c in channels if c != "speed")
     if not chans:
         raise ValueError("physical_limit needs at least one channel other than 'speed'")
-    v = speed_kmh / 3.6
+    v = kmh_to_m_s(speed_kmh)
     ss = state_space(car, chans)
     f = frequency_grid(v, band, n_freq)
     n_tracks = 2 if car.name == "full" else 1

@@ -22,6 +22,7 @@ import numpy as np
 
 from road_env.road import DEFAULT_BAND, ISO_CLASSES
 from road_env.simulate import SimulationResult, simulate
+from road_env.validation import kmh_to_m_s
 from road_env.vehicle import FullCarParams, HalfCarParams, QuarterCarParams
 
 __all__ = [
@@ -128,7 +129,7 @@ def simulate_records(
         band=band,
     )
     col = sim.corner_names.index(target) if target in sim.corner_names else 0
-    return Records(sim.channels, sim.road[..., col], speeds / 3.6, classes, sim)
+    return Records(sim.channels, sim.road[..., col], kmh_to_m_s(speeds), classes, sim)
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ import numpy as np
 from estimators.models.base import torch_single_thread
 from estimators.models.kalman import KalmanRoadEstimator
 from road_env.parallel import Engine
+from road_env.validation import kmh_to_m_s
 from road_env.vehicle import FullCarParams
 
 from .bound import physical_limit
@@ -88,7 +89,7 @@ def mismatched_vehicle(factor: float = 1.2) -> FullCarParams:
 
 def wheelbase_lag(speed_kmh: float) -> float:
     """Wheelbase / speed rounded to the 0.01 s sample [s]."""
-    return round(FullCarParams().wheelbase / (speed_kmh / 3.6), 2)
+    return round(FullCarParams().wheelbase / kmh_to_m_s(speed_kmh), 2)
 
 
 def _records(sensors, cls, speed, noise, n, duration, seed, tag, vehicle: Any = None):
@@ -110,7 +111,7 @@ def _records(sensors, cls, speed, noise, n, duration, seed, tag, vehicle: Any = 
 def _score(preds: Any, ys: np.ndarray, speed_kmh: float, causal: bool) -> dict[str, float]:
     """Mean scores over the records and the records' spread of the band R (sample std; seed spread)."""
     rows = [
-        score_record(e, r, dt=DT, speed=speed_kmh / 3.6, causal=causal)
+        score_record(e, r, dt=DT, speed=kmh_to_m_s(speed_kmh), causal=causal)
         for e, r in zip(preds, ys, strict=True)
     ]
     rb = np.array([r["r_band"] for r in rows])

@@ -14,6 +14,7 @@ import scipy.linalg
 import scipy.signal
 
 from estimators.band import highpass_distance
+from road_env.validation import kmh_to_m_s
 
 __all__ = [
     "GOLDEN_CAR",
@@ -31,7 +32,8 @@ __all__ = [
 #: World Bank golden quarter car, per unit sprung mass: tyre stiffness k1 [1/s²], suspension stiffness
 #: k2 [1/s²], suspension damping c [1/s], unsprung/sprung mass ratio mu [-] (Sayers 1995; ASTM E1926).
 GOLDEN_CAR = {"k1": 653.0, "k2": 63.3, "c": 6.0, "mu": 0.15}
-_IRI_SPEED = 80.0 / 3.6  # simulated speed [m/s]
+#: The IRI's simulated speed [m/s] (the golden car runs at 80 km/h).
+IRI_SPEED_M_S: float = kmh_to_m_s(80.0)
 _IRI_BASELENGTH = 0.25  # moving-average smoothing of the profile [m]
 _IRI_INIT_LENGTH = 11.0  # initial-slope base length [m]
 
@@ -262,13 +264,13 @@ def iri(profile: Any, dx: float) -> float:
     m = np.zeros((5, 5))
     m[:4, :4] = a
     m[:4, 4] = b
-    e = scipy.linalg.expm(m * (dx / _IRI_SPEED))
+    e = scipy.linalg.expm(m * (dx / IRI_SPEED_M_S))
     ad, bd = e[:4, :4], e[:4, 4]
     n_init = min(len(smooth) - 1, max(1, round(_IRI_INIT_LENGTH / dx)))
     s0 = (smooth[n_init] - smooth[0]) / (n_init * dx)
     x0 = np.array([s0, 0.0, s0, 0.0])
     _, _, x = scipy.signal.dlsim(
-        (ad, bd[:, None], np.eye(4), np.zeros((4, 1)), dx / _IRI_SPEED), slope, x0=x0
+        (ad, bd[:, None], np.eye(4), np.zeros((4, 1)), dx / IRI_SPEED_M_S), slope, x0=x0
     )
     # x[i] is the state at the start of interval i; the ASTM sum uses the states after each interval.
     x_end = np.vstack([x[1:], ad @ x[-1] + bd * slope[-1]])

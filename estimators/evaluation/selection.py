@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from road_env.validation import kmh_to_m_s
+
 from .datasets import chunk_seed, simulate_records
 from .metrics import score_record
 
@@ -55,7 +57,7 @@ def held_out_mix(est: Any, *, seed: int = 0, n_records: int = 2) -> dict[str, fl
     for car, _, v, u, y in _mix(tuple(est.sensors), seed, n_records):
         pred = est.predict_batch(u)
         per_car[car] += [
-            score_record(p, r, dt=DT, speed=v / 3.6, causal=True)["r_band"]
+            score_record(p, r, dt=DT, speed=kmh_to_m_s(v), causal=True)["r_band"]
             for p, r in zip(pred, y, strict=True)
         ]
     allr = per_car["linear"] + per_car["nonlinear"]

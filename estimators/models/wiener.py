@@ -35,7 +35,7 @@ import torch
 from numpy.lib.stride_tricks import sliding_window_view
 
 from estimators.band import highpass_time
-from road_env.validation import check_memory, choice
+from road_env.validation import check_memory, choice, kmh_to_m_s
 
 from .base import RoadEstimator, check_sensors, lag_in_samples
 from .records import as_input_records, restore_form
@@ -44,8 +44,8 @@ __all__ = ["SPEED_CENTER", "SPEED_HALF_RANGE", "WienerEstimator", "WienerStats"]
 
 WEIGHTINGS = ("band", "band_zero_phase", "full")
 _PASSES = {"band": 1, "band_zero_phase": 2, "full": 0}
-SPEED_CENTER = 65.0 / 3.6  # [m/s]
-SPEED_HALF_RANGE = 35.0 / 3.6  # [m/s]
+SPEED_CENTER = kmh_to_m_s(65.0)  # [m/s]
+SPEED_HALF_RANGE = kmh_to_m_s(35.0)  # [m/s]
 _WEIGHT_SETTLE_S = 3.0  # seconds dropped after the causal weighting filter starts from rest
 
 

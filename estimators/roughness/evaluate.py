@@ -40,6 +40,7 @@ import scipy.signal
 
 from road_env.road import DEFAULT_BAND, class_bounds, classify, gd_n0, iso_psd
 from road_env.simulate import simulate
+from road_env.validation import kmh_to_m_s
 from road_env.vehicle import FullCarParams
 
 from .iri_spectral import iri_from_gd
@@ -109,7 +110,7 @@ def simulate_logs(
     )
     scale = np.sqrt(gd / np.array([gd_n0(c) for c in cls]))
     road = sim.road[:, :, 0] * scale[:, None]
-    v = v_kmh / 3.6
+    v = kmh_to_m_s(v_kmh)
     truth = np.array([iri(road[i], v[i] * DT) for i in range(cls.size)])
     return SimulatedLogs(sim.channels * scale[:, None, None], road, gd, v, cls, truth)
 
@@ -157,7 +158,7 @@ def fit_estimate_gain(
             _, gr = scipy.signal.welch(sim.road[i, ok, 0], fs=1.0 / DT, nperseg=_GAIN_NPERSEG)
             num, den = num + ge, den + gr
         gains.append(num / np.maximum(den, 1e-300))
-    return np.array(_GAIN_SPEEDS_KMH) / 3.6, f, np.array(gains)
+    return kmh_to_m_s(np.array(_GAIN_SPEEDS_KMH)), f, np.array(gains)
 
 
 def _estimate_fit(est: np.ndarray, logs: SimulatedLogs) -> tuple[np.ndarray, np.ndarray]:

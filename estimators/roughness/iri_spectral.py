@@ -23,13 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.evaluation.metrics import golden_car_matrices
+from estimators.evaluation.metrics import IRI_SPEED_M_S, golden_car_matrices
 from road_env.road import DEFAULT_BAND, iso_psd
 
 __all__ = ["IRI_SPEED_M_S", "iri_from_gd", "iri_from_psd", "iri_gain"]
 
-#: Speed of the IRI quarter car [m/s] (80 km/h).
-IRI_SPEED_M_S = 80.0 / 3.6
 _BASELENGTH_M = 0.25
 
 

@@ -26,6 +26,7 @@ from estimators.models.io import load_checkpoint, save_checkpoint
 from estimators.models.wiener import WienerEstimator, WienerStats
 from road_env.parallel import Engine
 from road_env.road import ISO_CLASSES
+from road_env.validation import kmh_to_m_s
 
 __all__ = [
     "TrainConfig",
@@ -297,4 +298,4 @@ def held_out_scores(
         )
         preds += list(est.predict_batch(rec.u))
         ys += list(rec.y)
-    return score_records(preds, ys, dt=cfg.dt, speed=speed_kmh / 3.6, causal=True)
+    return score_records(preds, ys, dt=cfg.dt, speed=kmh_to_m_s(speed_kmh), causal=True)

@@ -40,7 +40,7 @@ def test_simulate_prints_summary_and_json(tmp_path):
         (("simulate", "--speed-kmh", "0.5"), "argument --speed-kmh: must be in [1, 250] km/h, got '0.5'"),
         (("simulate", "--model", "bus"), "unknown model 'bus'"),
         (("bound", "--sensors", "yaw_acc"), "unknown channel(s) ['yaw_acc']"),
-        (("bound", "--speed-kmh", "-5"), "argument --speed-kmh: must be a finite number in (0, 250] km/h"),
+        (("bound", "--speed-kmh", "-5"), "argument --speed-kmh: must be in [1, 250] km/h, got '-5'"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_reason(args, message):
