@@ -6,33 +6,18 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
-import time
 
 import yaml
 
-from road_env.cli import Command, format_table
+from road_env.cli import Command
 from road_env.cli_types import float_in, int_at_least, output_file
 from road_env.parallel import add_arguments as add_parallel_arguments
-from road_env.parallel import engine_from_args, ray_address
+from road_env.parallel import ray_address
 
-from .task import ACTIONS, REWARDS, ROAD_MODES
+from .tasks import TASKS, get_task, trainable_tasks
+from .tasks.semi_active.env import ACTIONS, REWARDS, ROAD_MODES
 
 __all__ = ["COMMANDS"]
-
-#: Tables of ``evaluate-agents``.
-TASKS = ("semi-active", "active-preview")
-
-TABLE_COLUMNS = [
-    "controller",
-    "road_class",
-    "speed_kmh",
-    "wk_rms_heave",
-    "rms_pitch_acc",
-    "rel_dyn_tire_load",
-    "rms_travel_m",
-    "travel_hits",
-    "mean_reward",
-]
 
 
 def _configure_train(p: argparse.ArgumentParser) -> None:
@@ -46,7 +31,7 @@ def _configure_train(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--task",
         default="semi-active",
-        choices=TASKS,
+        choices=trainable_tasks(),
         help="semi-active (default) or active-preview (residual force on the LQG; docs/active_preview.md)",
     )
     p.add_argument("--algo", default="sac", choices=("sac", "ppo"), help="SB3 algorithm (default: sac)")
@@ -137,6 +122,7 @@ def _run_train_rllib(args: argparse.Namespace) -> int:
         )
     rec = train_rllib(
         args.out,
+        task=args.task,
         algo=args.algo,
         road=args.road,
         residual=args.residual,
@@ -165,81 +151,31 @@ def _configure_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--task",
         default="semi-active",
-        choices=(*TASKS, "class-schedule"),
-        help="semi-active: the semi-active agents table (default); active-preview: the active-suspension "
-        "preview ablation; class-schedule: skyhook with the gain of the estimated road class on the linear "
-        "and the nonlinear car (docs/active_preview.md)",
+        choices=tuple(TASKS),
+        help="; ".join(t.summary for t in TASKS.values()),
     )
     p.add_argument("--quick", action="store_true", help="1 episode per condition, short sweep (CI)")
     p.add_argument(
         "--episodes", type=int_at_least(1), default=None, help="episodes per condition (default 6, quick 1)"
     )
-    p.add_argument("--policy-dir", default=None, help="folder of sac_{none,estimated,true}.zip")
+    p.add_argument(
+        "--policy-dir",
+        default=None,
+        help="semi-active: folder of sac_{none,estimated,true}.zip (default: the shipped ones); active-preview: "
+        "folder of active_*_s*.zip (default: research/policies/active of the source checkout)",
+    )
     p.add_argument("--no-sweep", action="store_true", help="only B and C at 60 km/h")
     add_parallel_arguments(p)
 
 
-def _run_active_table(args: argparse.Namespace) -> int:
-    from road_env.cli import write_json_atomic
-
-    from .active.table import TABLE_COLUMNS as ACTIVE_COLUMNS
-    from .active.table import active_preview_table
-
-    t0 = time.perf_counter()
-    rows = active_preview_table(quick=args.quick)
-    print(format_table(rows, ACTIVE_COLUMNS))
-    print(f"\n({time.perf_counter() - t0:.1f} s)")
-    if args.json:
-        write_json_atomic(args.json, {"task": "active-preview", "rows": rows})
-    return 0
-
-
-def _run_class_table(args: argparse.Namespace) -> int:
-    from road_env.cli import write_json_atomic
-
-    from .class_schedule_table import class_schedule_table, format_rows
-
-    t0 = time.perf_counter()
-    result = class_schedule_table(quick=args.quick)
-    print(format_rows(result))
-    for car, g in result["gains"].items():
-        print(f"{car} car: per-class c_sky {g['per_class']} N·s/m, one gain {g['fixed']:g} N·s/m")
-    print(f"\n({time.perf_counter() - t0:.1f} s)")
-    if args.json:
-        write_json_atomic(args.json, {"task": "class-schedule", **result})
-    return 0
-
-
 def _run_eval(args: argparse.Namespace) -> int:
-    from .evaluate import POLICY_DIR, evaluate, summarize, write_rows
-
-    if args.task == "active-preview":
-        return _run_active_table(args)
-    if args.task == "class-schedule":
-        return _run_class_table(args)
-    t0 = time.perf_counter()
-    rows = evaluate(
-        quick=args.quick,
-        n_episodes=args.episodes,
-        policy_dir=args.policy_dir or POLICY_DIR,
-        sweep=not args.no_sweep,
-        engine=engine_from_args(args),
-    )
-    summary = summarize(rows)
-    print(format_table(rows, TABLE_COLUMNS))
-    for s in summary:
-        print()
-        print(format_table([{"metric": k, "value": v} for k, v in s.items()]))
-    print(f"\n({time.perf_counter() - t0:.1f} s)")
-    if args.json:
-        write_rows(args.json, rows, summary)
-    return 0
+    return get_task(args.task).run_table(args)
 
 
 COMMANDS = [
     Command(
         "train-agent",
-        "train a semi-active SB3 agent (SAC/PPO; YAML hyperparameters, checkpoints, --resume)",
+        "train an SB3 agent of a task (SAC/PPO; YAML hyperparameters, checkpoints, --resume) or an RLlib one",
         _configure_train,
         _run_train,
     ),

@@ -9,21 +9,27 @@ frequency where it lies below Nyquist; the 100 Hz low-pass is dropped when Nyqui
 100 Hz sample rate everything above 50 Hz is gone anyway). Against the standard's Table 3 (1 Hz: 0.482,
 6.3 Hz: 1.054, 16 Hz: 0.768) the analog response matches to < 1 %, the 100 Hz digital one to a few % below
 10 Hz (see the tests).
+
+:class:`WkFilter` runs the digital filter one sample at a time (the online reward of the tasks);
+:func:`wk_state_space` is the analog weighting as a state-space system (the LQ designs).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 __all__ = [
     "TRAVEL_LIMIT_M",
     "WK_TABLE",
+    "WkFilter",
     "wk_analog_gain",
     "wk_analog_tf",
     "wk_filter",
     "wk_gain",
     "wk_rms",
+    "wk_state_space",
 ]
 
 #: Suspension travel limit (bump / rebound stop) used to count limit hits [m].
@@ -104,3 +110,42 @@ def wk_rms(acc: np.ndarray, dt: float, warmup_s: float = 0.0) -> float:
     y = scipy.signal.sosfilt(wk_filter(1.0 / dt), np.asarray(acc, dtype=np.float64))
     k0 = round(warmup_s / dt)
     return float(np.sqrt(np.mean(y[k0:] ** 2)))
+
+
+def wk_state_space() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of the analog Wk weighting without its 100 Hz low-pass (input m/s², output m/s²)."""
+    return scipy.signal.tf2ss(*wk_analog_tf(include_lowpass=False))
+
+
+class WkFilter:
+    """The digital Wk filter at sample rate ``fs`` [Hz] as a state-space system stepped one sample at a time:
+    ``w = C s + D a``, ``s' = A s + B a``, from rest after :meth:`reset`.
+
+    The state is kept divided by its stationary RMS for white unit input (the filter's controllability
+    Gramian), so that :attr:`state` is of order one (an observation for an agent).
+    """
+
+    def __init__(self, fs: float) -> None:
+        a, b, c, d = scipy.signal.zpk2ss(*scipy.signal.sos2zpk(wk_filter(fs)))
+        # scipy.signal has no stateful single-sample filter; one small mat-vec per step is cheapest.
+        gram = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
+        sigma = np.sqrt(np.maximum(np.diag(gram), 1e-30))
+        # normalised coordinates s_n = s / σ: A_n = S⁻¹ A S, B_n = S⁻¹ B, C_n = C S
+        self._A = a * sigma[None, :] / sigma[:, None]
+        self._B = b[:, 0] / sigma
+        self._C = c[0] * sigma
+        self._D = float(d[0, 0])
+        self.state = np.zeros(len(sigma))
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state)
+
+    def reset(self) -> None:
+        self.state = np.zeros_like(self.state)
+
+    def step(self, acc: float) -> float:
+        """The weighted acceleration [m/s²] of the input ``acc`` [m/s²] at this sample; advances the state."""
+        w = float(self._C @ self.state) + self._D * acc
+        self.state = self._A @ self.state + self._B * acc
+        return w

@@ -11,8 +11,11 @@ import gymnasium as gym
 
 __all__ = ["TASK_IDS", "register_envs"]
 
-#: Registered task id → entry point of its env factory (filled as the task folders provide them).
-TASK_IDS: dict[str, str] = {}
+#: Registered task id → entry point of its env factory (``agents/tasks/<task>/``).
+TASK_IDS: dict[str, str] = {
+    "road_env/SemiActive-v0": "agents.tasks.semi_active.env:make_env",
+    "road_env/ActivePreview-v0": "agents.tasks.active_preview.agent_env:make_env",
+}
 
 
 def register_envs() -> None:

@@ -120,7 +120,7 @@ def _same_rows(a: list[dict], b: list[dict]) -> bool:
 
 
 def test_evaluate_agents_serial_equals_ray(ray_local):
-    from agents.evaluate import evaluate
+    from agents.tasks.semi_active.table import evaluate
 
     kw = {"rows": ["passive", "skyhook"], "conditions": [("B", 60.0), ("C", 100.0)], "n_episodes": 1}
     serial = evaluate(**kw)
@@ -140,11 +140,13 @@ def test_quick_evaluate_serial_equals_ray(ray_local):
 
 def test_rllib_sac_smoke_run_evaluates_in_the_agents_table(ray_local, tmp_path):
     pytest.importorskip("ray.rllib")
-    from agents.evaluate import evaluate
-    from agents.rllib import TASK_ENV, register_envs, train_rllib
-    from agents.train import load_policy
+    from agents.policy_io import load_policy
+    from agents.rllib import register_envs, task_env_name, train_rllib
+    from agents.tasks.semi_active.table import evaluate
 
-    assert TASK_ENV in register_envs() and "road_env/FullCar-v0" in register_envs()
+    names = register_envs()
+    assert task_env_name("semi-active") in names and "road_env/FullCar-v0" in names
+    assert "road_env/ActivePreview-v0" in names
     rec = train_rllib(tmp_path / "sac_none.zip", algo="sac", iterations=2, num_env_runners=1, fast=True)
     assert rec["backend"] == "rllib" and rec["timesteps"] > 0
     policy = load_policy(tmp_path / "sac_none.zip")

@@ -13,9 +13,10 @@ road_env/FullCar-v0:
   ent_coef: auto
   policy_kwargs:
     net_arch: [64, 64]
-# The active-preview task (agents.active.agent_env): a residual force on the LQG, started at zero
-# (zero_init_log_std: the policy's mean head zeroed, log std set; agents.train.zero_residual_init), and the
-# best policy on validation roads kept (select_every: steps between evaluations; agents.validation).
+# The active-preview task (agents.tasks.active_preview): a residual force on the LQG. Its own keys go to its
+# training hooks (agents.tasks.active_preview.hooks): zero_init_log_std (the policy's mean head zeroed, log std
+# set), select_every (steps between evaluations on validation roads; the best policy is kept), and, when given,
+# lagrangian_step and bc_episodes.
 active-preview:
   n_timesteps: 60000
   select_every: 4000

@@ -53,6 +53,13 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         "render_fps": 100,
     }
     MODEL: ClassVar[str | None] = None
+    # --- reward hook -------------------------------------------------------------------------------------------
+    #: A task's reward (``None``: the env's own, ``−Σ info["reward_terms"]``). An object with
+    #: ``reset(env, obs, info)``, called at the end of every ``reset``, and ``__call__(obs, info) -> float``,
+    #: called at the end of every ``step`` with the step's observation and info; its value is the step's reward
+    #: and it may rewrite ``info`` (e.g. a reward term). Set per env: ``env.unwrapped.reward_hook = hook``.
+    reward_hook: Any = None
+    # -----------------------------------------------------------------------------------------------------------
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if self.MODEL is not None:
@@ -149,6 +156,8 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
             "state": x0.copy(),
             **events,
         }
+        if self.reward_hook is not None:  # reward hook
+            self.reward_hook.reset(self, obs0, info)
         if self.render_mode == "human":
             self.render()
         return obs0, info
@@ -217,6 +226,8 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
             "reward_terms": dict(zip(self._terms, terms, strict=True)),
             **events,
         }
+        if self.reward_hook is not None:  # reward hook
+            reward = float(self.reward_hook(obs, info))
         if self.render_mode == "human":
             self.render()
         return obs, reward, False, k == self._n_steps, info

@@ -1,4 +1,4 @@
-"""Where class matters (agents.class_schedule): the damper compensation against the passive car, the band variance
+"""Where class matters (agents.tasks.class_schedule.schedule): the damper compensation against the passive car, the band variance
 against a synthesized road, homogeneity on the linear car and its break on the nonlinear one, the wheel-motion
 roughness under control, the schedule's choice of gain, and the CLI table."""
 
@@ -11,16 +11,17 @@ import numpy as np
 import pytest
 
 import road_env  # noqa: F401
-from agents.class_schedule import (
+from agents.observation import SENSORS
+from agents.tasks.class_schedule.schedule import (
     DamperCompensation,
     RunningRoughness,
     ScheduledSkyhook,
     WheelRoughness,
     band_variance_per_gd,
 )
-from agents.class_schedule_table import make_env, tune_gains
-from agents.controllers import SkyhookController
-from agents.task import ENV_ID, SENSORS, task_env_kwargs
+from agents.tasks.class_schedule.table import make_env, tune_gains
+from agents.tasks.semi_active.controllers import SkyhookController
+from agents.tasks.semi_active.env import ENV_ID, task_env_kwargs
 from estimators.band import highpass_distance
 from road_env.road import synthesize_elevations
 from road_env.road.iso8608 import gd_n0

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.controllers import C_MAX, C_MIN, make_controller
-from agents.lqr import ClippedLQRController, lqr_gain, wk_state_space
+from agents.comfort import wk_state_space
 from agents.rollout import run_episode
-from agents.task import make_task_env
+from agents.tasks.semi_active.controllers import C_MAX, C_MIN, make_controller
+from agents.tasks.semi_active.env import make_task_env
+from agents.tasks.semi_active.lqr import ClippedLQRController, lqr_gain
 
 
 def test_gain_stabilises_the_active_car_and_vanishes_for_costly_force():
@@ -49,7 +50,7 @@ def test_lqr_oracle_in_range_and_beats_passive():
 
 
 def test_relative_coordinates_are_the_same_law_and_groups_can_be_withheld():
-    from agents.lqr import FEEDBACK_GROUPS
+    from agents.tasks.semi_active.lqr import FEEDBACK_GROUPS
 
     rng = np.random.default_rng(3)
     k_abs = lqr_gain()

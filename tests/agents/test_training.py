@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from agents.cli import COMMANDS
-from agents.task import make_task_env
-from agents.train import load_hyperparams, load_policy, train_agent
+from agents.policy_io import load_policy
+from agents.tasks.semi_active.env import make_task_env
+from agents.train import load_hyperparams, train_agent
 
 ENV = {"duration_s": 0.5}
 
@@ -24,15 +25,13 @@ def _obs(road: str) -> np.ndarray:
 
 
 @pytest.mark.parametrize(("algo", "road"), [("sac", "estimated"), ("ppo", "true")])
-def test_short_training_saves_loads_predicts(tmp_path, algo, road):
-    over = {"learning_starts": 50, "batch_size": 32} if algo == "sac" else {"n_steps": 64, "batch_size": 32}
-    out = tmp_path / f"{algo}.zip"
-    rec = train_agent(
-        out, road=road, algo=algo, seed=1, timesteps=128, overrides=over, env_kwargs=ENV, progress=False
-    )
+def test_short_training_saves_loads_predicts(semi_active_policies, algo, road):
+    out, rec = semi_active_policies[algo, road]
     assert out.exists() and rec["timesteps"] >= 128
     side = json.loads(out.with_suffix(".json").read_text())
-    assert side["seed"] == 1 and side["algo"] == algo and side["road"] == road
+    assert (
+        side["seed"] == 1 and side["algo"] == algo and side["road"] == road and side["task"] == "semi-active"
+    )
     assert out.stat().st_size < 1_000_000
     obs = _obs(road)
     model = load_policy(out)
@@ -40,7 +39,7 @@ def test_short_training_saves_loads_predicts(tmp_path, algo, road):
     a2 = load_policy(out, algo).predict(obs, deterministic=True)[0]
     np.testing.assert_array_equal(a1, a2)
     assert a1.shape == (len(obs), 4) and (np.abs(a1) <= 1).all()
-    assert not list(tmp_path.glob(".*tmp*"))  # no temporary files left behind
+    assert not list(out.parent.glob(".*tmp*"))  # no temporary files left behind
 
 
 def test_checkpoint_and_resume(tmp_path):
@@ -60,6 +59,26 @@ def test_hyperparams_yaml():
         assert hp["policy"] == "MlpPolicy" and hp["n_timesteps"] > 0
     with pytest.raises(ValueError, match="unknown algorithm"):
         load_hyperparams("dqn")
+
+
+def test_every_trainable_task_has_hyperparameters_and_hooks_take_their_keys():
+    from agents.tasks import TASKS, get_task
+
+    for task in TASKS.values():
+        if not task.trainable:
+            continue
+        for algo in ("sac", "ppo"):
+            hp = load_hyperparams(algo, task.hyperparams)
+            own = {k for k in hp if k in task.hooks.keys}
+            from stable_baselines3 import PPO, SAC
+
+            sb3 = set(hp) - own - {"n_timesteps", "policy"}
+            import inspect
+
+            valid = set(inspect.signature({"sac": SAC, "ppo": PPO}[algo].__init__).parameters)
+            assert sb3 <= valid, (task.name, algo, sb3 - valid)  # every other key is an SB3 keyword
+    with pytest.raises(ValueError, match="valid tasks"):
+        get_task("parking")
 
 
 def _command(name):
@@ -90,6 +109,7 @@ def test_cli_train_agent(tmp_path, capsys):
     assert cmd.run(args) == 0 and out.exists()
 
 
+@pytest.mark.slow
 def test_cli_evaluate_agents_quick(tmp_path, capsys):
     cmd, parser = _command("evaluate-agents")
     path = tmp_path / "eval.json"

@@ -44,7 +44,7 @@ import scipy.signal
 from road_env.envs.config import TRAVEL_REF
 from road_env.envs.plant import Plant
 
-from ..lqr import wk_state_space
+from ...comfort import wk_state_space
 
 __all__ = ["DEFAULT_WEIGHTS", "PreviewLQController", "preview_lq_gain", "rear_horizon_steps"]
 
@@ -142,7 +142,7 @@ class PreviewLQController:
 
     Parameters
     ----------
-    env: the task env (:func:`agents.active.env.make_active_env`), whose plant fixes dt, lag and force scale.
+    env: the task env (:func:`agents.tasks.active_preview.env.make_active_env`), whose plant fixes dt, lag and force scale.
     h_front: look-ahead steps of the front road (``source="episode"`` only).
     preview: ``"none"`` (road now only), ``"buffer"`` (rear preview from the observation's preview buffer)
         or ``"episode"`` (both registers from the episode's true road).

@@ -1,7 +1,7 @@
 """The active-preview ablation table (``road-env evaluate-agents --task active-preview``).
 
 Every row is one information condition on class B (held-out seeds :data:`EVAL_SEEDS`, disjoint from the
-tuning seeds), scored by :func:`~agents.active.controllers.active_metrics` as mean and seed spread (sample
+tuning seeds), scored by :func:`agents.rollout.active_metrics` as mean and seed spread (sample
 standard deviation), beside the value of its *oracle*: the preview LQ given the true road of the same kind.
 
 * ``passive``; ``no road (LQG)``: the deployable controller on the sensors (oracle: LQ with true state, road now);
@@ -13,10 +13,11 @@ standard deviation), beside the value of its *oracle*: the preview LQ given the 
 * ``error e mm``: the true-road buffer plus a coloured error of e mm RMS (:class:`PreviewError`);
 * at 30 and 100 km/h: no road, road now, estimated and true preview;
 * ``look-ahead t s``: both axles see the true road t seconds ahead of the front axle (upper bound);
-* the shipped RL agents (:func:`agent_rows`), each beside the LQ with the same information.
+* the RL agents (:func:`agent_rows`, the research seeds in ``research/policies/active``), each beside the LQ
+  with the same information.
 
 LQ weights: every controller has its own tire/travel multipliers, tuned on training seeds so that both stay at
-passive (:mod:`agents.active.tuning`), so that rows compare at equal constraints.
+passive (:mod:`agents.tasks.active_preview.tuning`), so that rows compare at equal constraints.
 """
 
 from __future__ import annotations
@@ -28,13 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from .controllers import PassiveActor, active_metrics, mean_metrics
-from .env import PreviewError, ShuffledPreview, make_active_env
-from .lq_preview import PreviewLQController
-from .lqg import LQGController
+from ...policy_io import load_policy, research_policy_dir
+from ...rollout import PolicyActor, active_metrics, mean_metrics
+from .agent_env import make_agent_env
+from .specs import EST, LQG, NOW, SHUFFLED, TRUE, Spec, cases, make_actor, make_env, spec_key
 from .tuning import load_weights
 
-__all__ = ["EVAL_SEEDS", "TABLE_COLUMNS", "active_preview_table", "cases"]
+__all__ = ["EVAL_SEEDS", "TABLE_COLUMNS", "active_preview_table", "agent_rows", "run_table"]
 
 EVAL_SEEDS: tuple[int, ...] = (1000, 1001, 1002, 1003, 1004)
 QUICK_SEEDS: tuple[int, ...] = (1000,)
@@ -51,88 +52,6 @@ TABLE_COLUMNS = [
     "vs_road_now_pct",
 ]
 
-Spec = tuple[tuple[str, Any], ...]
-
-
-def _spec(ctrl: str, road: str = "none", **kw: Any) -> Spec:
-    return tuple(sorted({"ctrl": ctrl, "road": road, **kw}.items()))
-
-
-NOW = _spec("lq", preview="none")
-TRUE = _spec("lq", "true", preview="buffer", lag=0.0)
-EST = _spec("lq", "estimated", preview="buffer", lag=0.0)
-SHUFFLED = _spec("lq", "estimated", preview="buffer", shuffle=True)
-
-
-def cases(quick: bool = False) -> list[tuple[str, float, Spec, Spec | None]]:
-    """``(row, speed_kmh, spec, oracle_spec)`` of the table (module docstring); ``quick``: the 60 km/h core."""
-    rows: list[tuple[str, float, Spec, Spec | None]] = [
-        ("passive", 60.0, _spec("passive"), None),
-        ("no road (LQG on sensors)", 60.0, _spec("lqg"), NOW),
-        ("road now (LQ, true state)", 60.0, NOW, NOW),
-    ]
-    lags = (0.0,) if quick else (0.0, 0.07, 0.13)
-    for lag in lags:
-        est = _spec("lq", "estimated", preview="buffer", lag=lag)
-        rows.append(
-            (f"estimated preview, lag {lag:g} s", 60.0, est, _spec("lq", "true", preview="buffer", lag=lag))
-        )
-    rows.append(("true preview", 60.0, TRUE, TRUE))
-    rows.append(("shuffled buffer", 60.0, SHUFFLED, _spec("lq", "true", preview="buffer", shuffle=True)))
-    if quick:
-        return rows
-    for e in (1.0, 2.0, 4.0):
-        rows.append(
-            (f"true preview + {e:g} mm error", 60.0, _spec("lq", "true", preview="buffer", error_mm=e), TRUE)
-        )
-    for v in (30.0, 100.0):
-        rows += [
-            ("passive", v, _spec("passive"), None),
-            ("no road (LQG on sensors)", v, _spec("lqg"), NOW),
-            ("road now (LQ, true state)", v, NOW, NOW),
-            ("estimated preview, lag 0 s", v, EST, TRUE),
-            ("true preview", v, TRUE, TRUE),
-        ]
-    for t in (0.1, 0.2):
-        la = _spec("lq", "true", preview="episode", h_front=round(t / 0.01))
-        rows.append((f"look-ahead {t:g} s (upper bound)", 60.0, la, la))
-    return rows
-
-
-def spec_key(spec: Spec) -> str:
-    """The spec as a short stable string (the key of its tuned weights)."""
-    return ",".join(f"{k}={v}" for k, v in spec)
-
-
-def make_actor(spec: Spec, env: Any, weights: dict[str, float] | None) -> Any:
-    """The controller of ``spec`` on ``env`` with LQ ``weights`` (None: the shipped tuned ones are not used)."""
-    s = dict(spec)
-    if s["ctrl"] == "passive":
-        return PassiveActor()
-    if s["ctrl"] == "lqg":
-        return LQGController(env, weights=weights)
-    return PreviewLQController(
-        env,
-        preview=s.get("preview", "none"),
-        h_front=int(s.get("h_front", 0)),
-        source_lag_s=float(s.get("lag", 0.0)),
-        weights=weights,
-    )
-
-
-def make_env(spec: Spec, speed_kmh: float, duration_s: float, road_class: Any = "B") -> Any:
-    """The task env of ``spec`` (with its error / shuffle wrappers)."""
-    s = dict(spec)
-    env = make_active_env(
-        s["road"], road_class=road_class, speed_kmh=speed_kmh, duration_s=duration_s,
-        estimator_lag_s=s.get("lag", 0.0),
-    )  # fmt: skip
-    if s.get("error_mm"):
-        env = PreviewError(env, s["error_mm"] * 1e-3, seed=7)
-    if s.get("shuffle"):
-        env = ShuffledPreview(env, seed=7)
-    return env
-
 
 def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float) -> dict[str, float]:
     env = make_env(spec, speed_kmh, duration_s)
@@ -144,10 +63,8 @@ def _run(spec: Spec, speed_kmh: float, seeds: tuple[int, ...], duration_s: float
     return out
 
 
-#: Shipped agents of the active task: ``active_<algo>_<road>_s<seed>.zip`` in ``agents/policies``.
-POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
 _AGENT_ORACLE = {
-    "none": _spec("lqg"),
+    "none": LQG,
     "estimated": EST,
     "true": TRUE,
 }
@@ -156,17 +73,15 @@ _AGENT_ORACLE = {
 def agent_rows(
     seeds: tuple[int, ...],
     duration_s: float,
-    policy_dir: Path = POLICY_DIR,
+    policy_dir: Path | None = None,
     oracle: Callable[[Spec], float] | None = None,
     max_per_group: int | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per (algorithm, road) of the shipped active agents at 60 km/h: mean over training seeds of each
-    policy's mean over the held-out ``seeds``; spread = standard deviation over training seeds.
+    """One row per (algorithm, road) of the research agents ``active_<algo>_<road>_s<seed>.zip`` in
+    ``policy_dir`` (default :data:`agents.policy_io.RESEARCH_POLICY_DIR`) at 60 km/h: mean over training seeds of
+    each policy's mean over the held-out ``seeds``; spread = standard deviation over training seeds.
     ``max_per_group``: evaluate only the first policies of each group (quick mode)."""
-    from ..rollout import PolicyActor
-    from ..train import load_policy
-    from .agent_env import make_agent_env
-
+    policy_dir = research_policy_dir(policy_dir)
     groups: dict[tuple[str, str], list[Path]] = {}
     for f in sorted(policy_dir.glob("active_*_s*.zip")):
         _, label, road, _ = f.stem.split("_")  # label: the algorithm, "-bc" when cloned from the LQ first
@@ -202,10 +117,10 @@ def agent_rows(
 
 def active_preview_table(
     quick: bool = False, seeds: tuple[int, ...] | None = None, duration_s: float | None = None,
-    progress: Callable[[str], None] | None = None, agents: bool = True,
+    progress: Callable[[str], None] | None = None, agents: bool = True, policy_dir: Path | None = None,
 ) -> list[dict[str, Any]]:  # fmt: skip
     """The rows of the table (module docstring); ``quick``: one held-out seed, 15 s, the 60 km/h core rows;
-    ``agents``: append the shipped agents' rows (:func:`agent_rows`)."""
+    ``agents``: append the research agents' rows (:func:`agent_rows`, from ``policy_dir``)."""
     seeds = seeds or (QUICK_SEEDS if quick else EVAL_SEEDS)
     duration_s = duration_s or (15.0 if quick else 30.0)
     cache: dict[tuple[Spec, float], dict[str, float]] = {}
@@ -234,7 +149,20 @@ def active_preview_table(
     if agents:
         now = get(NOW, 60.0)["wk_rms_heave"]
         oracle = lambda sp: get(sp, 60.0)["wk_rms_heave"]  # noqa: E731
-        for r in agent_rows(seeds, duration_s, oracle=oracle, max_per_group=1 if quick else None):
+        for r in agent_rows(seeds, duration_s, policy_dir, oracle=oracle, max_per_group=1 if quick else None):
             r["vs_road_now_pct"] = round(100.0 * (r["wk_rms_heave"] / now - 1.0), 1)
             rows.append(r)
     return rows
+
+
+def run_table(args: Any) -> int:
+    """``road-env evaluate-agents --task active-preview`` (``args``: ``quick``, ``json``, ``policy_dir``)."""
+    from road_env.cli import format_table, write_json_atomic
+
+    t0 = time.perf_counter()
+    rows = active_preview_table(quick=args.quick, policy_dir=getattr(args, "policy_dir", None))
+    print(format_table(rows, TABLE_COLUMNS))
+    print(f"\n({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_json_atomic(args.json, {"task": "active-preview", "rows": rows})
+    return 0

@@ -9,10 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from agents.active.controllers import ActiveSkyhook, PassiveActor, active_metrics
-from agents.active.env import ForceCompensation, make_active_env
-from agents.active.lq_preview import PreviewLQController, preview_lq_gain, rear_horizon_steps
-from agents.active.lqg import LQGController
+from agents.rollout import PassiveActor, active_metrics
+from agents.tasks.active_preview.controllers import ActiveSkyhook
+from agents.tasks.active_preview.env import ForceCompensation, make_active_env
+from agents.tasks.active_preview.lq_preview import PreviewLQController, preview_lq_gain, rear_horizon_steps
+from agents.tasks.active_preview.lqg import LQGController
 
 
 def test_force_compensation_recovers_the_passive_sensors():
@@ -71,6 +72,7 @@ def test_lqg_reads_only_the_sensors():
     assert m_lqg["wk_rms_heave"] < 0.8 * min(m_pas["wk_rms_heave"], m_sky["wk_rms_heave"])
 
 
+@pytest.mark.slow
 def test_quick_table_cli(tmp_path):
     out = tmp_path / "t.json"
     r = subprocess.run(
@@ -86,17 +88,15 @@ def test_quick_table_cli(tmp_path):
     assert wk["shuffled buffer"] > wk["estimated preview, lag 0 s"]
 
 
-def test_short_active_training_saves_loads_predicts(tmp_path):
-    from agents.active.agent_env import make_agent_env
-    from agents.train import load_policy, train_agent
+def test_short_active_training_saves_loads_predicts(active_policy):
+    from agents.policy_io import load_policy
+    from agents.tasks.active_preview.agent_env import make_agent_env
 
-    out = tmp_path / "sac_active.zip"
-    env_kw = {"duration_s": 0.5}
-    rec = train_agent(out, task="active-preview", road="true", seed=2, timesteps=120, progress=False,
-                      overrides={"learning_starts": 40, "batch_size": 16}, env_kwargs=env_kw)  # fmt: skip
+    out, rec = active_policy
     side = json.loads(out.with_suffix(".json").read_text())
     assert rec["timesteps"] >= 120 and side["task"] == "active-preview" and side["seed"] == 2
-    env = make_agent_env("true", **env_kw)
+    assert side["reward_weights"]["susp_travel"] > 10  # the constrained multipliers, not the env's default 1
+    env = make_agent_env("true", duration_s=0.5)
     obs = [env.reset(seed=3)[0]]
     for _ in range(20):
         obs.append(env.step(env.action_space.sample())[0])
@@ -110,8 +110,9 @@ def test_short_active_training_saves_loads_predicts(tmp_path):
 def test_zero_residual_is_the_tables_lqg():
     """The agent's zero action is the table's "no road" LQG, with that row's tuned multipliers (an untuned LQG has
     another travel: the assertion fails against ``LQGController(base)``)."""
-    from agents.active.agent_env import BASE_LQ_ROW, make_agent_env
-    from agents.active.tuning import load_weights
+    from agents.tasks.active_preview.agent_env import make_agent_env
+    from agents.tasks.active_preview.reward import BASE_LQ_ROW
+    from agents.tasks.active_preview.tuning import load_weights
 
     for road in ("none", "estimated"):
         env = make_agent_env(road, duration_s=3.0)
@@ -141,8 +142,9 @@ def test_agent_reward_penalises_travel_with_the_tuned_multipliers():
     4·w_travel² times the env default's, and at the LQG's (passive-level) travel it outweighs Wk heave, so the
     agent cannot buy comfort with travel. With the env's default weights the travel term is ~1e-3 of the reward
     and the second assertion fails."""
-    from agents.active.agent_env import AGENT_LQ_ROW, make_agent_env
-    from agents.active.tuning import load_weights
+    from agents.tasks.active_preview.agent_env import make_agent_env
+    from agents.tasks.active_preview.reward import AGENT_LQ_ROW
+    from agents.tasks.active_preview.tuning import load_weights
 
     for road in ("none", "estimated"):
         w = load_weights(AGENT_LQ_ROW[road], 60.0)
@@ -163,7 +165,7 @@ def test_agent_reward_penalises_travel_with_the_tuned_multipliers():
 
 
 def test_preview_error_and_shuffle_wrappers():
-    from agents.active.env import PreviewError, ShuffledPreview
+    from agents.tasks.active_preview.env import PreviewError, ShuffledPreview
 
     n_s = 15  # task sensors
     clean = make_active_env("true", duration_s=2.0)
@@ -185,18 +187,18 @@ def test_preview_error_and_shuffle_wrappers():
 
 
 def _lagrangian(env):
-    from agents.active.lagrangian import LagrangianConstraints
+    from agents.tasks.active_preview.reward import ActivePreviewReward
 
-    while not isinstance(env, LagrangianConstraints):
-        env = env.env
-    return env
+    hook = env.unwrapped.reward_hook
+    assert isinstance(hook, ActivePreviewReward) and hook.step_size is not None
+    return hook
 
 
 def test_lagrangian_reference_is_the_passive_car_and_multipliers_follow_the_excess():
     """The passive reference of an episode equals the passive controller's RMS tire load and travel on the same
     road (independent: the active env driven by zero force); a policy that spends travel raises the travel
     multiplier, the LQG (tuned to passive) leaves it within a few %."""
-    from agents.active.agent_env import make_agent_env
+    from agents.tasks.active_preview.agent_env import make_agent_env
 
     env = make_agent_env("true", duration_s=5.0, lagrangian_step=0.5)
     lag = _lagrangian(env)
@@ -222,8 +224,9 @@ def test_lagrangian_reference_is_the_passive_car_and_multipliers_follow_the_exce
 @pytest.mark.parametrize("algo", ["sac", "ppo"])
 def test_untrained_active_agent_is_the_lqg(tmp_path, algo):
     """zero_residual_init: before any update the deterministic policy outputs exactly zero, i.e. the LQG."""
-    from agents.active.agent_env import make_agent_env
-    from agents.train import load_policy, train_agent
+    from agents.policy_io import load_policy
+    from agents.tasks.active_preview.agent_env import make_agent_env
+    from agents.train import train_agent
 
     out = tmp_path / f"{algo}.zip"
     over = {"learning_starts": 10_000} if algo == "sac" else {"n_steps": 64, "batch_size": 32, "n_epochs": 1,
@@ -240,8 +243,10 @@ def test_selection_keeps_the_best_validated_policy(tmp_path):
     """With a learning rate that wrecks the actor, the policy kept is the best one on the validation roads: its
     return is the best in the recorded history, and it is the untrained zero residual (the LQG) when the history
     says step 0 won."""
-    from agents.active.agent_env import make_agent_env
-    from agents.train import ACTIVE_TRAIN_ENV, load_policy, train_agent
+    from agents.policy_io import load_policy
+    from agents.tasks.active_preview.agent_env import make_agent_env
+    from agents.tasks.active_preview.conditions import ACTIVE_TRAIN_ENV
+    from agents.train import train_agent
     from agents.validation import episode_return
 
     out = tmp_path / "sac.zip"
@@ -263,13 +268,13 @@ def test_selection_keeps_the_best_validated_policy(tmp_path):
 
 
 def test_clone_of_the_preview_lq_generalises_to_a_new_road():
-    """Behaviour cloning (agents.active.imitation): the SAC actor fitted to the teacher's residuals on two
-    episodes predicts the teacher's residual on a third, unseen road with an error well below the residual's own
+    """Behaviour cloning (agents.tasks.active_preview.imitation): the SAC actor fitted to the teacher's residuals on
+    two episodes predicts the teacher's residual on a third, unseen road with an error well below the residual's own
     size (an untrained actor's error is the residual's size: it outputs zero)."""
     from stable_baselines3 import SAC
 
-    from agents.active.agent_env import make_agent_env
-    from agents.active.imitation import clone_into_sac, teacher_rollouts
+    from agents.tasks.active_preview.agent_env import make_agent_env
+    from agents.tasks.active_preview.imitation import clone_into_sac, teacher_rollouts
 
     kw = {"road_class": "B", "speed_kmh": 60.0, "duration_s": 4.0}
     obs, act = teacher_rollouts("true", [11, 12], kw)

@@ -2,7 +2,7 @@
 two-track wheelbase preview of the front road (estimated or true).
 
 :func:`make_active_env` builds ``road_env/FullCar-v0`` with ``control="active"`` (±:data:`MAX_FORCE_N` used of
-the env's ±3 kN), ``actuator_lag_s`` = :data:`ACTUATOR_LAG_S`, the sensors :data:`agents.task.SENSORS` (IMU,
+the env's ±3 kN), ``actuator_lag_s`` = :data:`ACTUATOR_LAG_S`, the sensors :data:`agents.observation.SENSORS` (IMU,
 corner body velocities, suspension velocities and travel), and appends the preview
 (:mod:`estimators.streaming.preview`):
 
@@ -31,7 +31,7 @@ from estimators.defaults import select_default
 from estimators.streaming import RoadEstimateObservation, TrueRoadObservation
 from road_env.road import synthesize_elevations
 
-from ..task import SENSORS
+from ...observation import SENSORS
 
 __all__ = [
     "ACTUATOR_LAG_S",

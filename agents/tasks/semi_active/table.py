@@ -1,7 +1,7 @@
 """Held-out evaluation of the classical controllers and the SB3 agents on the semi-active task.
 
 Rows: ``passive``, ``skyhook``, ``groundhook``, ``hybrid``, ``lqr-oracle`` (a reference, not realisable:
-clipped-optimal LQR from the true state and the road under all wheels, :mod:`agents.lqr`),
+clipped-optimal LQR from the true state and the road under all wheels, :mod:`.lqr`),
 ``agent-no-road``, ``agent-estimated-road``, ``agent-true-road``; conditions: classes B and C at 60 km/h plus a speed sweep (30–100 km/h). Metrics per
 condition: the mean over episodes of :func:`agents.rollout.run_episode`'s metrics.
 
@@ -23,9 +23,11 @@ import numpy as np
 from road_env.parallel import Engine
 from road_env.road import ISO_CLASSES
 
+from ...policy_io import POLICY_DIR, load_policy, policy_info
+from ...rollout import WARMUP_S, PolicyActor, run_episode
 from .controllers import Controller, make_controller
-from .rollout import WARMUP_S, PolicyActor, run_episode
-from .task import make_task_env
+from .env import make_task_env
+from .lqr import ClippedLQRController
 
 __all__ = [
     "AGENT_ROWS",
@@ -33,31 +35,43 @@ __all__ = [
     "EVAL_SEED0",
     "POLICY_DIR",
     "REFERENCE_ROWS",
+    "TABLE_COLUMNS",
     "WARMUP_S",
     "evaluate",
     "load_agent",
+    "run_table",
     "summarize",
+    "tune_controllers",
+    "write_rows",
 ]
 
 EVAL_SEED0 = 10_000
-POLICY_DIR = Path(__file__).with_name("policies")
 CONTROLLER_ROWS = ("passive", "skyhook", "groundhook", "hybrid")
 REFERENCE_ROWS = ("lqr-oracle",)
 AGENT_ROWS = {"agent-no-road": "none", "agent-estimated-road": "estimated", "agent-true-road": "true"}
 ALL_ROWS = (*CONTROLLER_ROWS, *REFERENCE_ROWS, *AGENT_ROWS)
 MAIN_CONDITIONS = (("B", 60.0), ("C", 60.0))
+TABLE_COLUMNS = [
+    "controller",
+    "road_class",
+    "speed_kmh",
+    "wk_rms_heave",
+    "rms_pitch_acc",
+    "rel_dyn_tire_load",
+    "rms_travel_m",
+    "travel_hits",
+    "mean_reward",
+]
 SWEEP_SPEEDS = (30.0, 45.0, 80.0, 100.0)
 
 
 def load_agent(path: str | Path, road: str) -> tuple[Any, dict[str, Any]]:
-    """A saved policy as an actor (``act(obs, info)``, ``reset()``) and the :func:`~agents.task.make_task_env`
+    """A saved policy as an actor (``act(obs, info)``, ``reset()``) and the :func:`~agents.tasks.semi_active.env.make_task_env`
     keywords it was trained with (road mode ``road``; residual, reward and action from its JSON sidecar)::
 
         actor, task = load_agent(POLICY_DIR / "sac_estimated.zip", "estimated")
         metrics = run_episode(actor, make_task_env(**task, road_class="C", speed_kmh=60.0), seed=0)
     """
-    from .train import load_policy, policy_info
-
     info = policy_info(path)
     task = {
         "road": road,
@@ -71,15 +85,13 @@ def load_agent(path: str | Path, road: str) -> tuple[Any, dict[str, Any]]:
 
 def _actors(policy_dir: Path, rows: Sequence[str]) -> dict[str, tuple[Any, dict[str, Any]]]:
     """Per row: (actor, task keywords: road mode, residual controller, reward, action) — an agent's from its
-    JSON sidecar (sidecars written before the Wk reward and the force action existed lack those keys)."""
+    JSON sidecar (a sidecar without those keys: the env reward, damping action)."""
     out: dict[str, tuple[Any, dict[str, Any]]] = {}
     plain = {"road": "none", "residual": None, "reward": "wk", "action": "damping"}
     for name in rows:
         if name in CONTROLLER_ROWS:
             out[name] = (make_controller(name), plain)
         elif name in REFERENCE_ROWS:
-            from .lqr import ClippedLQRController
-
             out[name] = (ClippedLQRController(), plain)
         elif name in AGENT_ROWS:
             road = AGENT_ROWS[name]
@@ -228,3 +240,28 @@ def write_rows(path: str | Path, rows: list[dict[str, Any]], summary: list[dict[
     from road_env.cli import write_json_atomic
 
     write_json_atomic(path, {"rows": rows, "summary": summary})
+
+
+def run_table(args: Any) -> int:
+    """``road-env evaluate-agents [--task semi-active]`` (``args``: ``quick``, ``episodes``, ``policy_dir``,
+    ``no_sweep``, ``json`` and the parallel options)."""
+    from road_env.cli import format_table
+    from road_env.parallel import engine_from_args
+
+    t0 = time.perf_counter()
+    rows = evaluate(
+        quick=args.quick,
+        n_episodes=args.episodes,
+        policy_dir=args.policy_dir or POLICY_DIR,
+        sweep=not args.no_sweep,
+        engine=engine_from_args(args),
+    )
+    summary = summarize(rows)
+    print(format_table(rows, TABLE_COLUMNS))
+    for s in summary:
+        print()
+        print(format_table([{"metric": k, "value": v} for k, v in s.items()]))
+    print(f"\n({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_rows(args.json, rows, summary)
+    return 0

@@ -8,7 +8,7 @@ grid (:data:`GRID`) on
 the lowest Wk RMS heave whose mean RMS tire load and travel stay at or below the passive car's on those seeds
 (where no grid point does, the one with the smallest excess, flagged ``"feasible": false``).
 The tuned weights are shipped in :data:`WEIGHTS_FILE` (with the command that made them) so that the table does
-not re-tune; ``python -m agents.active.tuning`` rewrites it.
+not re-tune; ``python -m agents.tasks.active_preview.tuning`` rewrites it.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ from __future__ import annotations
 import itertools
 import json
 import sys
-from pathlib import Path
 from typing import Any
 
 from road_env.cli import write_json_atomic
 
-from .controllers import PassiveActor, active_metrics, mean_metrics
+from ...policy_io import POLICY_DIR
+from ...rollout import PassiveActor, active_metrics, mean_metrics
+from .specs import cases, make_actor, make_env, spec_key
 
 __all__ = ["GRID", "TUNING_SEEDS", "WEIGHTS_FILE", "load_weights", "tune_weights"]
 
@@ -31,14 +32,13 @@ GRID: dict[str, tuple[float, ...]] = {
     "travel": (4.5, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
     "tire": (0.5, 1.0, 2.0, 3.0, 5.0, 8.0),
 }
-WEIGHTS_FILE = Path(__file__).resolve().parent.parent / "policies" / "active_lq_weights.json"
+WEIGHTS_FILE = POLICY_DIR / "active_lq_weights.json"
 _DURATION_S = 12.0
 
 
 def tune_weights(spec: Any, speed_kmh: float, seeds: tuple[int, ...] = TUNING_SEEDS) -> dict[str, Any]:
-    """The best feasible (travel, tire) weights of the controller ``spec`` of :mod:`agents.active.table` at
+    """The best feasible (travel, tire) weights of the controller ``spec`` of :mod:`~agents.tasks.active_preview.specs` at
     ``speed_kmh`` (module docstring)."""
-    from .table import make_actor, make_env, spec_key
 
     env = make_env(spec, speed_kmh, _DURATION_S)
     passive = mean_metrics([active_metrics(PassiveActor(), env, s) for s in seeds])
@@ -64,11 +64,10 @@ def load_weights(key: str, speed_kmh: float) -> dict[str, float]:
         if r["spec"] == key and abs(r["speed_kmh"] - speed_kmh) < 1e-9:
             return dict(r["weights"])
     raise ValueError(f"no tuned LQ weights for {key!r} at {speed_kmh:g} km/h in {WEIGHTS_FILE}; run "
-                     "python -m agents.active.tuning")  # fmt: skip
+                     "python -m agents.tasks.active_preview.tuning")  # fmt: skip
 
 
 def main() -> int:
-    from .table import cases, spec_key
 
     todo: dict[tuple[str, float], Any] = {}
     for _, v, spec, oracle in cases():
@@ -85,7 +84,7 @@ def main() -> int:
         rows.append(tune_weights(sp, v))
         print(json.dumps(rows[-1]), flush=True)
         payload = {
-            "command": "python -m agents.active.tuning",
+            "command": "python -m agents.tasks.active_preview.tuning",
             "seeds": list(TUNING_SEEDS),
             "duration_s": _DURATION_S,
             "grid": GRID,

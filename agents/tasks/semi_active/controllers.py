@@ -9,7 +9,7 @@ force on the wheel is ``+c·v_rel``; the ideal is ``−c_gnd·v_w``): ``c = clip
 ``σ_sky = v_b`` where ``v_b·v_rel > 0`` (else 0) and ``σ_gnd = −v_w`` where ``v_w·v_rel < 0`` (else 0).
 Actions map damping linearly: ``a = 2 (c − 500)/5500 − 1`` (:data:`road_env.envs.config.SEMI_ACTIVE_DAMPING`).
 
-Gains: :data:`DEFAULT_GAINS`, from :func:`agents.evaluate.tune_controllers` — a grid search on training seeds
+Gains: :data:`DEFAULT_GAINS`, from :func:`agents.tasks.semi_active.table.tune_controllers` — a grid search on training seeds
 0–3, classes B and C at 60 km/h: skyhook and hybrid minimise the Wk-weighted RMS heave acceleration subject to
 an RMS dynamic tire load at most 10 % above passive (c_sky ∈ {1000 … 10000}: 2000 N·s/m, Wk 0.362 vs passive
 0.662 m/s², tire +9 %); groundhook minimises the

@@ -1,6 +1,6 @@
 """Start a residual agent from the preview LQ: behaviour cloning of a privileged teacher, before RL fine-tuning.
 
-The preview LQ fed the estimate (:mod:`agents.active.lq_preview`) reads the true state and the road under the
+The preview LQ fed the estimate (:mod:`agents.tasks.active_preview.lq_preview`) reads the true state and the road under the
 wheels now; the agent reads only the sensors, the estimated preview buffer and the Wk filter state. Cloning the
 teacher gives the agent a deployable approximation of it to start from (teacher–student distillation); SAC then
 fine-tunes on the constrained reward, and :mod:`agents.validation` keeps the best policy (the clone included).
@@ -19,9 +19,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from .agent_env import AGENT_LQ_ROW, ActiveResidual, make_agent_env
+from .agent_env import ActiveResidual, make_agent_env
 from .env import MAX_FORCE_N
 from .lq_preview import PreviewLQController
+from .reward import AGENT_LQ_ROW
+from .specs import EST, TRUE, spec_key
+from .tuning import load_weights
 
 __all__ = ["clone_into_sac", "teacher_rollouts"]
 
@@ -40,9 +43,6 @@ def teacher_rollouts(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Observations (N, n_obs) and teacher residual actions (N, 4) of one episode per seed (module docstring);
     ``road``: ``"estimated"`` or ``"true"`` (the teacher is the LQ with that preview and its tuned weights)."""
-    from .table import EST, TRUE, spec_key
-    from .tuning import load_weights
-
     if road not in ("estimated", "true"):
         raise ValueError(f"a preview teacher needs road 'estimated' or 'true', got {road!r}")
     kw = dict(env_kwargs or {})

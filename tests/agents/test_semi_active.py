@@ -7,9 +7,10 @@ import pytest
 import scipy.signal
 
 from agents.comfort import WK_TABLE, wk_analog_gain, wk_filter, wk_gain, wk_rms
-from agents.controllers import C_MAX, C_MIN, damping_to_action, make_controller
+from agents.observation import SENSORS
 from agents.rollout import run_episode
-from agents.task import SENSORS, make_task_env
+from agents.tasks.semi_active.controllers import C_MAX, C_MIN, damping_to_action, make_controller
+from agents.tasks.semi_active.env import make_task_env
 from road_env.envs.config import SEMI_ACTIVE_DAMPING
 
 
@@ -112,7 +113,7 @@ def test_wk_reward_matches_offline_filter_and_env_cost():
 def test_residual_force_action():
     """Zero correction reproduces the controller; a force command is realised exactly where the damper can
     produce it (c within range), else the damper saturates at the nearer end."""
-    from agents.task import FORCE_SCALE_N, ResidualAction
+    from agents.tasks.semi_active.env import FORCE_SCALE_N, ResidualAction
 
     kw = {"road_class": "C", "speed_kmh": 60.0, "duration_s": 1.0}
     sky = make_controller("skyhook")
@@ -152,7 +153,7 @@ def test_residual_scale_bounds_the_correction():
 
 
 def test_summary_gap_share_is_undefined_without_a_true_road_gain():
-    from agents.evaluate import summarize
+    from agents.tasks.semi_active.table import summarize
 
     def rows(n, e, t):
         base = {"road_class": "B", "speed_kmh": 60.0, "rel_dyn_tire_load": 0.1}

@@ -1,8 +1,8 @@
 """LQG on the sensors: the deployable active controller without preview.
 
 A steady-state Kalman filter estimates the car's state and the road under the four wheels from the task
-sensors (:data:`agents.task.SENSORS`: IMU, corner body velocities, suspension velocities and travel) and the
-known commands; the road-now LQ gain of :func:`agents.active.lq_preview.preview_lq_gain` (``h_front = h_rear =
+sensors (:data:`agents.observation.SENSORS`: IMU, corner body velocities, suspension velocities and travel) and the
+known commands; the road-now LQ gain of :func:`agents.tasks.active_preview.lq_preview.preview_lq_gain` (``h_front = h_rear =
 0``) acts on the estimate (certainty equivalence). Nothing here reads ``info["state"]`` or ``info["road"]``.
 
 Filter model: the plant's exact step (``x⁺ = Ad x + B0 q + B1 q⁺ + Bfd u``) with each wheel road a random walk
@@ -25,7 +25,7 @@ import scipy.signal
 from road_env.road import N0, gd_n0
 from road_env.spectral import channel_rms
 
-from ..lqr import wk_state_space
+from ...comfort import wk_state_space
 from .lq_preview import preview_lq_gain
 
 __all__ = ["SENSOR_NOISE_FRACTION", "LQGController"]

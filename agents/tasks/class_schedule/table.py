@@ -1,12 +1,12 @@
 """The "where class matters" table: skyhook with one gain, with the gain of the estimated class, and with the gain
-of the true class, on the linear and the nonlinear car (:mod:`agents.class_schedule`).
+of the true class, on the linear and the nonlinear car (:mod:`agents.tasks.class_schedule.schedule`).
 
 Protocol: class B–E at 60 km/h. Gains are tuned on training seeds :data:`TRAIN_SEEDS` (12 s episodes): per
-class the comfort-optimal ``c_sky`` of :data:`~agents.class_schedule.GAIN_GRID` (lowest Wk-weighted RMS heave),
+class the comfort-optimal ``c_sky`` of :data:`~agents.tasks.class_schedule.schedule.GAIN_GRID` (lowest Wk-weighted RMS heave),
 and the one fixed gain with the lowest mean over the classes of Wk heave relative to passive. Rows score held-out
 seeds :data:`EVAL_SEEDS` (30 s, the first second dropped); the estimated schedule reads the shipped lag-0
-heave+roll+pitch estimator on force-compensated sensors (:class:`~agents.class_schedule.DamperCompensation`), the
-wheel-motion schedule :class:`~agents.class_schedule.WheelRoughness`.
+heave+roll+pitch estimator on force-compensated sensors (:class:`~agents.tasks.class_schedule.schedule.DamperCompensation`), the
+wheel-motion schedule :class:`~agents.tasks.class_schedule.schedule.WheelRoughness`.
 ``class_accuracy`` is the fraction of the scheduled samples whose estimated class is the episode's.
 """
 
@@ -18,9 +18,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .active.controllers import PassiveActor, active_metrics, mean_metrics
-from .class_schedule import GAIN_GRID, SCHEDULE_CLASSES, DamperCompensation, ScheduledSkyhook
-from .task import ENV_ID, SENSORS, task_env_kwargs
+from ...observation import SENSORS
+from ...rollout import PassiveActor, active_metrics, mean_metrics
+from ..semi_active.env import ENV_ID, task_env_kwargs
+from .schedule import GAIN_GRID, SCHEDULE_CLASSES, DamperCompensation, ScheduledSkyhook
 
 __all__ = [
     "CARS",
@@ -29,6 +30,7 @@ __all__ = [
     "class_schedule_table",
     "format_rows",
     "make_env",
+    "run_table",
     "tune_gains",
 ]
 
@@ -78,7 +80,7 @@ def tune_gains(
 def class_schedule_table(
     quick: bool = False, progress: Callable[[str], None] | None = None
 ) -> dict[str, Any]:
-    """Rows (car, class, controller) with the metrics of :func:`~agents.active.controllers.active_metrics`
+    """Rows (car, class, controller) with the metrics of :func:`agents.rollout.active_metrics`
     averaged over held-out seeds, the seed spread of Wk heave, and the tuned gains."""
     classes = ("B", "D") if quick else SCHEDULE_CLASSES
     grid = (3000.0, 10000.0) if quick else GAIN_GRID
@@ -143,3 +145,20 @@ def format_rows(result: dict[str, Any]) -> str:
             f"| {d} | {r['rel_dyn_tire_load']:.3f} | {1e3 * r['rms_travel_m']:.1f} | {bump} | {acc} |"
         )
     return "\n".join(lines)
+
+
+def run_table(args: Any) -> int:
+    """``road-env evaluate-agents --task class-schedule`` (``args``: ``quick``, ``json``)."""
+    import time
+
+    from road_env.cli import write_json_atomic
+
+    t0 = time.perf_counter()
+    result = class_schedule_table(quick=args.quick)
+    print(format_rows(result))
+    for car, g in result["gains"].items():
+        print(f"{car} car: per-class c_sky {g['per_class']} N·s/m, one gain {g['fixed']:g} N·s/m")
+    print(f"\n({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_json_atomic(args.json, {"task": "class-schedule", **result})
+    return 0

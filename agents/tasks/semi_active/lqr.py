@@ -34,7 +34,7 @@ import scipy.signal
 
 from road_env.vehicle import build_model, state_space
 
-from .comfort import wk_analog_tf
+from ...comfort import wk_state_space
 from .controllers import C_MAX, C_MIN, Controller, damping_to_action, divide_by_velocity
 
 __all__ = [
@@ -43,7 +43,6 @@ __all__ = [
     "ClippedLQRController",
     "information_ablation",
     "lqr_gain",
-    "wk_state_space",
 ]
 
 #: Cost weights of :func:`lqr_gain` (see the module docstring; grid search on training seeds 0–3).
@@ -64,11 +63,6 @@ FEEDBACK_GROUPS: dict[str, slice] = {
     "road": slice(15, 19),
     "wk_state": slice(19, None),
 }
-
-
-def wk_state_space() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C, D) of the analog Wk weighting without its 100 Hz low-pass (input m/s², output m/s²)."""
-    return scipy.signal.tf2ss(*wk_analog_tf(include_lowpass=False))
 
 
 def lqr_gain(weights: dict[str, float] | None = None) -> np.ndarray:
@@ -187,9 +181,9 @@ def information_ablation(
 ) -> list[dict[str, Any]]:
     """Wk RMS heave and tire load of the oracle with single feedback groups withheld (:data:`ABLATIONS`),
     next to passive and skyhook, mean over ``seeds`` per class. Default seeds: the validation seeds."""
+    from ...rollout import run_episode
     from .controllers import make_controller
-    from .rollout import run_episode
-    from .task import make_task_env
+    from .env import make_task_env
 
     rows = []
     actors = {"passive": make_controller("passive"), "skyhook": make_controller("skyhook")}
@@ -205,7 +199,7 @@ def information_ablation(
     return rows
 
 
-if __name__ == "__main__":  # python -m agents.lqr: the information ablation as a table
+if __name__ == "__main__":  # python -m agents.tasks.semi_active.lqr: the information ablation as a table
     from road_env.cli import format_table
 
     print(format_table(information_ablation()))

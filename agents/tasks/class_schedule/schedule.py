@@ -50,7 +50,7 @@ import scipy.signal
 from estimators.band import REFERENCE_CUTOFF_M, highpass_sos, reference_power_gain
 from road_env.road.iso8608 import DEFAULT_BAND, N0, classify, gd_n0
 
-from .controllers import SkyhookController
+from ..semi_active.controllers import SkyhookController
 
 __all__ = [
     "GAIN_GRID",
