@@ -291,3 +291,32 @@ def test_clone_of_the_preview_lq_generalises_to_a_new_road():
     assert np.mean((pred - act_new) ** 2) < 0.5 * np.mean(act_new**2)
     with pytest.raises(ValueError, match="preview teacher"):
         teacher_rollouts("none", [1], kw)
+
+
+def test_reward_hook_equals_the_env_weights_route():
+    """The active reward hook (env default weights, multipliers applied to the unit terms) gives the reward of the
+    env built with the multipliers as its own weights (the hook then only Wk-weights heave), to float rounding."""
+    from agents.tasks.active_preview.agent_env import make_agent_env
+    from agents.tasks.active_preview.reward import constraint_multipliers
+
+    for road in ("none", "true"):
+        hook_env = make_agent_env(road, duration_s=1.0)
+        weights_env = make_agent_env(road, constrained=False, duration_s=1.0,
+                                     reward_weights=constraint_multipliers(road, 60.0))  # fmt: skip
+        assert hook_env.unwrapped.config.weights["susp_travel"] == 1.0  # the env's own weights untouched
+        hook_env.reset(seed=1001)
+        weights_env.reset(seed=1001)
+        rng = np.random.default_rng(0)
+        for _ in range(100):
+            a = rng.uniform(-0.5, 0.5, 4).astype(np.float32)
+            r1, r2 = hook_env.step(a)[1], weights_env.step(a)[1]
+            assert r1 == pytest.approx(r2, rel=1e-12)
+
+
+def test_research_policies_missing_is_a_one_line_error(tmp_path):
+    from agents.policy_io import RESEARCH_POLICY_DIR, research_policy_dir
+
+    assert research_policy_dir() == RESEARCH_POLICY_DIR  # the seeds of the source checkout
+    with pytest.raises(ValueError, match="no research policies in .*research/policies/active") as err:
+        research_policy_dir(tmp_path)
+    assert "\n" not in str(err.value)

@@ -159,8 +159,9 @@ def run_table(args: Any) -> int:
     """``road-env evaluate-agents --task active-preview`` (``args``: ``quick``, ``json``, ``policy_dir``)."""
     from road_env.cli import format_table, write_json_atomic
 
+    policy_dir = research_policy_dir(getattr(args, "policy_dir", None))  # before the long rows
     t0 = time.perf_counter()
-    rows = active_preview_table(quick=args.quick, policy_dir=getattr(args, "policy_dir", None))
+    rows = active_preview_table(quick=args.quick, policy_dir=policy_dir)
     print(format_table(rows, TABLE_COLUMNS))
     print(f"\n({time.perf_counter() - t0:.1f} s)")
     if args.json:
