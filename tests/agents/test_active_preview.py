@@ -317,6 +317,6 @@ def test_research_policies_missing_is_a_one_line_error(tmp_path):
     from agents.policy_io import RESEARCH_POLICY_DIR, research_policy_dir
 
     assert research_policy_dir() == RESEARCH_POLICY_DIR  # the seeds of the source checkout
-    with pytest.raises(ValueError, match="no research policies in .*research/policies/active") as err:
+    with pytest.raises(ValueError, match=r"no research policies in .*research/policies/active") as err:
         research_policy_dir(tmp_path)
     assert "\n" not in str(err.value)
