@@ -101,7 +101,10 @@ def test_sb3_learns_from_the_id(env_id, algo):
     before = _score(model, env_id)
     model.learn(steps)
     after = _score(model, env_id)
-    assert after > before + 0.01 * abs(before), (before, after)  # deterministic: the same roads before and after
+    assert after > before + 0.01 * abs(before), (
+        before,
+        after,
+    )  # deterministic: the same roads before and after
 
 
 @pytest.mark.slow
