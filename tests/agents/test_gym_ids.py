@@ -80,7 +80,7 @@ def _score(model, env_id: str, seeds=(1000, 1001, 1002)) -> float:
 
 
 LEARN = {
-    "ppo": ({"n_steps": 200, "batch_size": 100, "n_epochs": 5, "learning_rate": 1e-3}, 2000),
+    "ppo": ({"n_steps": 200, "batch_size": 100, "n_epochs": 10, "learning_rate": 3e-3}, 2000),
     "sac": ({"learning_starts": 200, "batch_size": 64, "learning_rate": 1e-3}, 1200),
 }
 
