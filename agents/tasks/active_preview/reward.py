@@ -3,7 +3,9 @@ change it.
 
 ``reward = −(Wk heave² + 0.16 pitch² + 0.40 roll² + λ_tire·t_tire + λ_travel·t_travel)``, with ``t`` the env's
 tire-load and travel terms at unit weight (means over the four corners of ``(F_t/F_s)²`` and ``(δ/0.1 m)²``) and
-the heave term Wk-weighted (:class:`agents.tasks.semi_active.reward.WkComfortReward`). It is the preview LQ's cost
+the heave term Wk-weighted (``w_heave·w²``, ``w`` the heave acceleration through the ISO 2631-1 Wk filter
+:class:`agents.comfort.WkFilter`, from rest at each reset; ``info["wk_heave_acc"]`` is ``w``; the filter's state,
+:attr:`ActivePreviewReward.state`, is appended to the observation). It is the preview LQ's cost
 (:mod:`~agents.tasks.active_preview.lq_preview`, without its tiny force term) in the env's reward terms, whose
 tire and travel terms are corner means, hence the factor 4 in the multipliers ``λ = 4 w²``.
 
@@ -29,7 +31,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ..semi_active.reward import WkComfortReward
+from ...comfort import WkFilter
 from .tuning import load_weights
 
 __all__ = [
@@ -62,7 +64,7 @@ def constraint_multipliers(road: str, speed_kmh: float) -> dict[str, float]:
     return {"tire_load": 4.0 * w["tire"] ** 2, "susp_travel": 4.0 * w["travel"] ** 2}
 
 
-class ActivePreviewReward(WkComfortReward):
+class ActivePreviewReward:
     """Reward hook of the active task (module docstring). ``multipliers``: λ of :data:`CONSTRAINED_TERMS` (None:
     the env's own weights); ``lagrangian_step`` > 0: update them at episode ends, ``bounds`` > 1."""
 
@@ -73,8 +75,10 @@ class ActivePreviewReward(WkComfortReward):
         lagrangian_step: float | None = None,
         bounds: float = 20.0,
     ) -> None:
-        super().__init__(env)
         cfg = env.unwrapped.config
+        self._i_heave = list(cfg.sensors).index("heave_acc")
+        self._w_heave = cfg.weights["heave_acc"]
+        self.wk = WkFilter(1.0 / cfg.dt)
         self._w = {t: float(cfg.weights[t]) for t in CONSTRAINED_TERMS}  # the env's weights of the terms
         self._weights = dict(cfg.weights)
         self.lam0 = {t: float((multipliers or self._w)[t]) for t in CONSTRAINED_TERMS}
@@ -96,8 +100,13 @@ class ActivePreviewReward(WkComfortReward):
         self._n = 0
         self._n_total = 0
 
+    @property
+    def state(self) -> np.ndarray:
+        """The Wk filter's normalised state."""
+        return self.wk.state
+
     def reset(self, env: Any, obs: np.ndarray, info: dict[str, Any]) -> None:
-        super().reset(env, obs, info)
+        self.wk.reset()
         self._sums = dict.fromkeys(CONSTRAINED_TERMS, 0.0)
         self._n = 0
         self._n_total = env.plant.n_steps
@@ -111,7 +120,11 @@ class ActivePreviewReward(WkComfortReward):
             self._ref[t] = float(np.mean(cost[1:, col])) / self._w[t]  # passive mean-square, unit weight
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any]) -> float:
-        terms = self.comfort_terms(obs, info)  # the dict in info
+        w = self.wk.step(float(obs[self._i_heave]))
+        terms = dict(info["reward_terms"])
+        terms["heave_acc"] = self._w_heave * w * w
+        info["reward_terms"] = terms
+        info["wk_heave_acc"] = w
         unit = {t: terms[t] / self._w[t] for t in CONSTRAINED_TERMS}
         for t in CONSTRAINED_TERMS:
             terms[t] = self.lam[t] * unit[t]

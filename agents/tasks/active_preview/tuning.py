@@ -16,11 +16,11 @@ from __future__ import annotations
 import itertools
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from road_env.cli import write_json_atomic
 
-from ...policy_io import POLICY_DIR
 from ...rollout import PassiveActor, active_metrics, mean_metrics
 from .specs import cases, make_actor, make_env, spec_key
 
@@ -32,7 +32,7 @@ GRID: dict[str, tuple[float, ...]] = {
     "travel": (4.5, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
     "tire": (0.5, 1.0, 2.0, 3.0, 5.0, 8.0),
 }
-WEIGHTS_FILE = POLICY_DIR / "active_lq_weights.json"
+WEIGHTS_FILE = Path(__file__).with_name("active_lq_weights.json")
 _DURATION_S = 12.0
 
 
