@@ -53,6 +53,11 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         "render_fps": 100,
     }
     MODEL: ClassVar[str | None] = None
+    #: A task's reward (``None``: the env's own, ``−Σ info["reward_terms"]``). An object with
+    #: ``reset(env, obs, info)``, called at the end of every ``reset``, and ``__call__(obs, info) -> float``,
+    #: called at the end of every ``step`` with the step's observation and info; its value is the step's reward
+    #: and it may rewrite ``info`` (e.g. a reward term). Set per env: ``env.unwrapped.reward_hook = hook``.
+    reward_hook: Any = None
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if self.MODEL is not None:
@@ -130,6 +135,8 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
             "state": x0.copy(),
             **events,
         }
+        if self.reward_hook is not None:
+            self.reward_hook.reset(self, obs0, info)
         if self.render_mode == "human":
             self.render()
         return obs0, info
@@ -195,6 +202,8 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
             "reward_terms": dict(zip(p.reward_terms, terms, strict=True)),
             **events,
         }
+        if self.reward_hook is not None:
+            reward = float(self.reward_hook(obs, info))
         if self.render_mode == "human":
             self.render()
         return obs, reward, False, k == p.n_steps, info
