@@ -167,12 +167,7 @@ SCOPES = [
     pytest.param("road_env", ("road_env.envs",), id="road_env"),
     pytest.param("road_env.envs", (), id="road_env.envs"),
     pytest.param("estimators", (), id="estimators"),
-    pytest.param(
-        "agents",
-        (),
-        id="agents",
-        marks=pytest.mark.xfail(strict=False, reason="agents restructure lands on another branch"),
-    ),
+    pytest.param("agents", (), id="agents"),
 ]
 
 

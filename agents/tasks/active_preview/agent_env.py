@@ -76,10 +76,10 @@ class ActiveResidual(gym.Wrapper):
     ) -> None:
         super().__init__(env)
         if weights is None:
-            lo, hi = (3.6 * v for v in env.unwrapped.config.speed_range)  # [m/s] → [km/h]
+            lo, hi = env.unwrapped.config.speed_kmh  # (low, high) [km/h]
             if abs(hi - lo) > 1e-9:
                 raise ValueError(f"the base LQG is tuned at one speed; got {lo:g}–{hi:g} km/h")
-            weights = load_weights(BASE_LQ_ROW, round(lo, 6))
+            weights = load_weights(BASE_LQ_ROW, lo)
         self.base = LQGController(env, max_force_n=MAX_FORCE_N, weights=weights)
         self.scale_n = float(scale_n)
         self._fmax = env.unwrapped.plant.max_force
