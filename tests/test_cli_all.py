@@ -1,13 +1,15 @@
-"""Every ``road-env`` subcommand as a user runs it (subprocess): happy paths and bad input (exit 2 and a one-line
-reason on stderr), including ``estimate`` on simulated logs written as CSV.
+"""Every ``road-env`` subcommand as a user runs it: happy paths and bad input (exit 2 and a one-line reason on
+stderr), including ``estimate`` on simulated logs written as CSV.
+
+The commands run in this process (``run_cli``: ``road_env.cli.main``, the console script's code path); the
+installed console script itself is exercised once per command in a subprocess (``road_env_script``), the
+``--help`` listing in the default tier and the rest in the slow tier.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,44 +20,28 @@ from road_env.simulate import simulate
 SENSORS = ("heave_acc", "pitch_acc")
 
 
-def cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "road_env.cli", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-
-
-def cli_inprocess(capsys, monkeypatch, *args: str) -> subprocess.CompletedProcess:
-    """Run ``road_env.cli.main`` in this process (the console script's code path, without the start-up cost of
-    a new interpreter); returns what a subprocess would."""
-    import road_env.cli as core
-
-    capsys.readouterr()
-    try:
-        rc = core.main(list(args))
-    except SystemExit as exc:  # argparse errors
-        rc = int(exc.code or 0)
-    captured = capsys.readouterr()
-    return subprocess.CompletedProcess(list(args), rc, captured.out, captured.err)
-
-
-def assert_refused(out: subprocess.CompletedProcess, message: str) -> str:
+def assert_refused(out, message: str) -> str:
     assert out.returncode == 2, (out.returncode, out.stdout, out.stderr)
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1, out.stderr
+    assert "Traceback" not in out.stderr, out.stderr
     assert message in lines[0], lines[0]
     return lines[0]
 
 
 # -------------------------------------------------------------------------------------- core and plug-ins
-def test_help_lists_every_subcommand():
-    out = cli("--help")
+def test_help_lists_every_subcommand(run_cli):
+    out = run_cli("--help")
     assert out.returncode == 0
     for name in ("simulate", "bench", "reproduce", "bound", "estimate"):
         assert name in out.stdout
 
 
-def test_simulate_happy_path(tmp_path):
+def test_simulate_happy_path(tmp_path, run_cli):
     path = tmp_path / "s.json"
-    out = cli("simulate", "--n-records", "2", "--duration-s", "2", "--road-class", "C", "--json", str(path))
+    out = run_cli(
+        "simulate", "--n-records", "2", "--duration-s", "2", "--road-class", "C", "--json", str(path)
+    )
     assert out.returncode == 0, out.stderr
     assert "class C" in out.stdout
     assert {r["signal"] for r in json.loads(path.read_text())} >= {"heave_acc", "pitch_acc"}
@@ -73,25 +59,26 @@ def test_simulate_happy_path(tmp_path):
     ],
     ids=["sim-class", "sim-records", "sim-duration", "bound-sensor", "bound-class", "reproduce-seeds"],
 )
-def test_core_bad_input(args, message):
-    assert_refused(cli(*args), message)
+def test_core_bad_input(args, message, run_cli):
+    assert_refused(run_cli(*args), message)
 
 
-def test_argparse_errors_exit_2_on_one_line():
-    assert_refused(cli("simulate", "--speed-kmh", "fast"), "argument --speed-kmh: 'fast' is not a number")
+def test_argparse_errors_exit_2_on_one_line(run_cli):
+    assert_refused(run_cli("simulate", "--speed-kmh", "fast"), "argument --speed-kmh: 'fast' is not a number")
 
 
-def test_bound_happy_path(tmp_path):
+def test_bound_happy_path(tmp_path, run_cli):
     path = tmp_path / "b.json"
-    out = cli("bound", "--speed-kmh", "60", "--road-class", "C", "--noise", "0", "--json", str(path))
+    out = run_cli("bound", "--speed-kmh", "60", "--road-class", "C", "--noise", "0", "--json", str(path))
     assert out.returncode == 0, out.stderr
     (row,) = json.loads(path.read_text())
     assert 0.0 < row["R_max_band"] <= 1.0
 
 
-def test_reproduce_one_seed_without_figures(tmp_path):
+def test_reproduce_one_seed_without_figures(tmp_path, run_cli, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # so that a default output folder would show up in tmp_path
     path = tmp_path / "p1.json"
-    out = cli("reproduce", "--seeds", "1", "--no-figures", "--json", str(path), timeout=300)
+    out = run_cli("reproduce", "--seeds", "1", "--no-figures", "--json", str(path))
     assert out.returncode == 0, out.stderr
     assert "P1 (paper protocol)" in out.stdout
     rows = json.loads(path.read_text())
@@ -99,49 +86,11 @@ def test_reproduce_one_seed_without_figures(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.slow
-def test_bench_quick(tmp_path):
-    path = tmp_path / "bench.json"
-    out = cli("bench", "--quick", "--json", str(path), timeout=600)
-    assert out.returncode == 0, out.stderr
-    figures = json.loads(path.read_text())
-    keys = (
-        "vec_vs_cartpole_vec",
-        "vec_vs_cartpole_vec_cpu",
-        "vec_vs_cartpole_vec_process_cpu",
-        "vec_vs_cartpole_vec_inline",
-        "vec_vs_cartpole_vec_float32",
-        "env_vs_cartpole",
-        "sim_samples_per_s",
-        "sim_samples_per_cpu_s",
-        "sim_flop_limit_samples_per_s",
-        "sim_memory_limit_samples_per_s",
-        "sim_method_flops",
-    )
-    for key in keys:
-        assert figures[key] > 0, key  # figures only: no time is asserted
-
-
 # ------------------------------------------------------------------------------------------------ estimate
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory) -> Path:
-    """A linear ARX estimator (60 input taps, lag 0.5 s) fitted on 8 simulated 60 s records, classes B–E,
-    40–80 km/h; fitting takes about a second."""
-    from estimators import ARXEstimator
-
-    sim = simulate(
-        "full",
-        road_class=("B", "C", "D", "C", "B", "D", "C", "E"),
-        speed_kmh=(40, 50, 60, 70, 80, 60, 55, 65),
-        duration_s=60.0,
-        channels=SENSORS,
-        n_records=8,
-        seed=11,
-    )
-    est = ARXEstimator(
-        input_delays=tuple(range(60)), feedback_delays=(1, 2), sensors=SENSORS, dt=0.01, lag_s=0.5, ridge=1e-8
-    ).fit(list(sim.channels), list(sim.road[:, :, 0]))
-    return est.save(tmp_path_factory.mktemp("model") / "arx.pt")
+@pytest.fixture
+def model_path(arx_model_path) -> Path:
+    """The session's ARX model file (``tests/conftest.py``)."""
+    return arx_model_path
 
 
 def write_sim_log(path: Path, road_class: str = "C", *, seed: int = 1, duration_s: float = 60.0, speed=True):
@@ -165,11 +114,11 @@ def digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def test_estimate_recovers_class_c(tmp_path, model_path, log_c):
+def test_estimate_recovers_class_c(tmp_path, model_path, log_c, run_cli):
     log, sim = log_c
     before = digest(log)
     out_csv, js, png = tmp_path / "est.csv", tmp_path / "est.json", tmp_path / "est.png"
-    out = cli(
+    out = run_cli(
         "estimate",
         str(log),
         "--out",
@@ -206,11 +155,11 @@ def test_estimate_recovers_class_c(tmp_path, model_path, log_c):
     assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporary files
 
 
-def test_estimate_with_speed_option_and_semicolons(tmp_path, model_path, log_c):
+def test_estimate_with_speed_option_and_semicolons(tmp_path, model_path, log_c, run_cli):
     log, _ = log_c
     semi = tmp_path / "semi.csv"
     semi.write_text(log.read_text().replace(",", ";"))
-    out = cli(
+    out = run_cli(
         "estimate",
         str(semi),
         "--out",
@@ -225,7 +174,7 @@ def test_estimate_with_speed_option_and_semicolons(tmp_path, model_path, log_c):
     assert "ISO 8608 class  C" in out.stdout
 
 
-def test_estimate_resamples_a_jittery_log(tmp_path, model_path, log_c):
+def test_estimate_resamples_a_jittery_log(tmp_path, model_path, log_c, run_cli):
     log, _ = log_c
     table = np.genfromtxt(log, delimiter=",", names=True)
     jitter = np.random.default_rng(0).uniform(-0.0005, 0.0005, len(table))
@@ -240,7 +189,7 @@ def test_estimate_resamples_a_jittery_log(tmp_path, model_path, log_c):
         comments="",
         fmt="%.8g",
     )
-    out = cli("estimate", str(path), "--out", str(tmp_path / "o.csv"), "--model", str(model_path))
+    out = run_cli("estimate", str(path), "--out", str(tmp_path / "o.csv"), "--model", str(model_path))
     assert out.returncode == 0, out.stderr
     assert "note: resampled to dt = 0.01 s by linear interpolation" in out.stdout
 
@@ -303,17 +252,17 @@ def _bad_logs(tmp: Path, log: Path) -> dict[str, Path]:
         ("short", "50 samples at dt 0.01 s: u has 50 samples; at least"),
     ],
 )
-def test_estimate_bad_logs(tmp_path, model_path, log_c, case, message, capsys, monkeypatch):
+def test_estimate_bad_logs(tmp_path, model_path, log_c, case, message, run_cli):
     path = _bad_logs(tmp_path, log_c[0])[case]
     before = digest(path)
     out_csv = tmp_path / "o.csv"
     args = ("estimate", str(path), "--out", str(out_csv), "--model", str(model_path))
-    assert_refused(cli_inprocess(capsys, monkeypatch, *args), message)
+    assert_refused(run_cli(*args), message)
     assert not out_csv.exists()
     assert digest(path) == before
 
 
-def test_estimate_refuses_to_overwrite_its_input(tmp_path, model_path, log_c):
+def test_estimate_refuses_to_overwrite_its_input(tmp_path, model_path, log_c, run_cli):
     log = tmp_path / "log.csv"
     log.write_bytes(log_c[0].read_bytes())
     before = digest(log)
@@ -328,7 +277,7 @@ def test_estimate_refuses_to_overwrite_its_input(tmp_path, model_path, log_c):
         else:  # a .csv is not a JSON file or a figure: refused before anything is read
             args += [flag, str(other)]
             message = f"argument {flag}: {other}: unknown file type '.csv'"
-        assert_refused(cli(*args), message)
+        assert_refused(run_cli(*args), message)
     assert digest(log) == before
 
 
@@ -340,44 +289,147 @@ def test_estimate_refuses_to_overwrite_its_input(tmp_path, model_path, log_c):
     ],
     ids=["speed", "band"],
 )
-def test_estimate_bad_options(tmp_path, model_path, log_c, extra, message, capsys, monkeypatch):
+def test_estimate_bad_options(tmp_path, model_path, log_c, extra, message, run_cli):
     args = ("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(model_path), *extra)
-    out = cli_inprocess(capsys, monkeypatch, *args)
+    out = run_cli(*args)
     assert_refused(out, message)
 
 
-def test_estimate_bad_model_and_missing_log(tmp_path, log_c):
+def test_estimate_bad_model_and_missing_log(tmp_path, log_c, run_cli):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a torch file")
     assert_refused(
-        cli("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(bad)),
+        run_cli("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(bad)),
         "is not a readable road_env estimator file",
     )
     assert_refused(
-        cli(
+        run_cli(
             "estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"), "--model", str(tmp_path / "none.pt")
         ),
         "does not exist",
     )
     assert_refused(
-        cli("estimate", str(tmp_path / "nolog.csv"), "--out", str(tmp_path / "o.csv")),
+        run_cli("estimate", str(tmp_path / "nolog.csv"), "--out", str(tmp_path / "o.csv")),
         "log file",
     )
 
 
-def test_estimate_without_model_uses_the_shipped_default(tmp_path, log_c):
-    out = cli("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"))
+def test_estimate_without_model_uses_the_shipped_default(tmp_path, log_c, run_cli):
+    out = run_cli("estimate", str(log_c[0]), "--out", str(tmp_path / "o.csv"))
     assert out.returncode == 0, out.stderr
     assert "ISO 8608 class  C" in out.stdout  # the shipped default recovers the class of the class-C log
 
 
-def test_evaluate_roughness_quick(tmp_path):
+def test_evaluate_roughness_quick(tmp_path, run_cli):
     path = tmp_path / "r.json"
-    out = cli(
+    out = run_cli(
         "evaluate-roughness", "--n-per-class", "3", "--methods", "acceleration_spectra", "--json", str(path)
     )
     assert out.returncode == 0, out.stderr
     assert "acceleration_spectra" in out.stdout and "class correct" in out.stdout
     (row,) = json.loads(path.read_text())["rows"]
     assert 0.5 < row["gd_ratio_median"] < 2.0
-    assert_refused(cli("evaluate-roughness", "--methods", "magic"), "--methods: unknown ['magic']")
+    assert_refused(run_cli("evaluate-roughness", "--methods", "magic"), "--methods: unknown ['magic']")
+
+
+# ------------------------------------------------------------------------- the installed console script
+# One subprocess per command, through the installed ``road-env`` script: the entry point and the plug-in
+# commands it finds, a real process's stdout/stderr (a warning printed on stderr would break the one-line rule)
+# and its exit code. Every behaviour is tested in process above; these only prove the wiring.
+def test_installed_script_lists_every_subcommand(road_env_script):
+    out = road_env_script("--help", timeout=120)
+    assert out.returncode == 0, out.stderr
+    commands = ("simulate", "bench", "reproduce", "bound", "estimate", "train-estimator", "evaluate")
+    for name in (*commands, "measure-defaults", "evaluate-roughness"):
+        assert name in out.stdout, name
+
+
+@pytest.mark.slow
+def test_installed_script_simulate(tmp_path, road_env_script):
+    path = tmp_path / "s.json"
+    out = road_env_script("simulate", "--n-records", "2", "--duration-s", "2", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ""
+    assert "class B, 60 km/h" in out.stdout  # the defaults
+    assert {r["signal"] for r in json.loads(path.read_text())} >= {"heave_acc", "pitch_acc"}
+
+
+@pytest.mark.slow
+def test_installed_script_bound(tmp_path, road_env_script):
+    path = tmp_path / "b.json"
+    out = road_env_script(
+        "bound", "--speed-kmh", "60", "--road-class", "B", "--noise", "0", "--json", str(path)
+    )
+    assert out.returncode == 0, out.stderr
+    (row,) = json.loads(path.read_text())
+    assert 0.96 < row["R_max_full"] < 0.98
+
+
+@pytest.mark.slow
+def test_installed_script_reproduce(tmp_path, road_env_script):
+    path = tmp_path / "p1.json"
+    out = road_env_script("reproduce", "--seeds", "1", "--no-figures", "--json", str(path))
+    assert out.returncode == 0, out.stderr
+    assert "P1 (paper protocol)" in out.stdout
+    assert {r["road_class"] for r in json.loads(path.read_text())} == {"B", "C"}
+
+
+@pytest.mark.slow
+def test_installed_script_estimate(tmp_path, road_env_script, model_path, log_c):
+    js = tmp_path / "est.json"
+    args = ("estimate", log_c[0], "--out", tmp_path / "est.csv", "--model", model_path, "--json", js)
+    out = road_env_script(*args)
+    assert out.returncode == 0, out.stderr
+    assert "ISO 8608 class  C" in out.stdout
+    assert json.loads(js.read_text())["iso_class"] == "C"
+
+
+@pytest.mark.slow
+def test_installed_script_evaluate_roughness(tmp_path, road_env_script):
+    path = tmp_path / "r.json"
+    args = ("evaluate-roughness", "--n-per-class", "3", "--methods", "acceleration_spectra", "--json", path)
+    out = road_env_script(*args)
+    assert out.returncode == 0, out.stderr
+    (row,) = json.loads(path.read_text())["rows"]
+    assert 0.5 < row["gd_ratio_median"] < 2.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("train-estimator", "--kind", "lstm", "--out", "m.pt"), "invalid choice: 'lstm'"),
+        (("evaluate", "--cars", "truck"), "unknown car 'truck'; choose from linear, nonlinear"),
+        (("measure-defaults", "--seed", "x"), "argument --seed: must be an integer >= 0, got 'x'"),
+    ],
+    ids=lambda v: v[0] if isinstance(v, tuple) else None,
+)
+def test_installed_script_refuses_bad_input_on_one_line(tmp_path, road_env_script, args, message):
+    """The commands too slow for a happy path here: a refusal through a real process (exit 2, one line on
+    stderr, no traceback, nothing written)."""
+    args = tuple(str(tmp_path / a) if a.endswith(".pt") else a for a in args)
+    assert_refused(road_env_script(*args, timeout=120), message)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_installed_script_bench_quick(tmp_path, road_env_script):
+    path = tmp_path / "bench.json"
+    out = road_env_script("bench", "--quick", "--json", str(path), timeout=600)
+    assert out.returncode == 0, out.stderr
+    figures = json.loads(path.read_text())
+    keys = (
+        "vec_vs_cartpole_vec",
+        "vec_vs_cartpole_vec_cpu",
+        "vec_vs_cartpole_vec_process_cpu",
+        "vec_vs_cartpole_vec_inline",
+        "vec_vs_cartpole_vec_float32",
+        "env_vs_cartpole",
+        "sim_samples_per_s",
+        "sim_samples_per_cpu_s",
+        "sim_flop_limit_samples_per_s",
+        "sim_memory_limit_samples_per_s",
+        "sim_method_flops",
+    )
+    for key in keys:
+        assert figures[key] > 0, key  # figures only: no time is asserted

@@ -9,7 +9,6 @@ from __future__ import annotations
 import errno
 import os
 import subprocess
-import sys
 import tracemalloc
 from pathlib import Path
 
@@ -25,10 +24,10 @@ from road_env.simulate import simulate
 SENSORS = ("heave_acc", "pitch_acc")
 
 
-def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "road_env.cli", *args], capture_output=True, text=True, timeout=300
-    )
+@pytest.fixture
+def cli(run_cli):
+    """``road-env ARGS`` run in this process (``tests/conftest.py``)."""
+    return run_cli
 
 
 def refused(out: subprocess.CompletedProcess, message: str) -> str:
@@ -39,15 +38,10 @@ def refused(out: subprocess.CompletedProcess, message: str) -> str:
     return lines[0]
 
 
-@pytest.fixture(scope="module")
-def wiener(tmp_path_factory) -> Path:
-    sim = simulate(
-        "full", channels=SENSORS, road_class="C", speed_kmh=60.0, duration_s=30.0, n_records=2, seed=3
-    )
-    est = WienerEstimator(SENSORS, lag_s=0.1, window_s=1.0).fit(
-        sim.channels, sim.road[..., 0], speed=60 / 3.6
-    )
-    return est.save(tmp_path_factory.mktemp("m") / "w.pt")
+@pytest.fixture
+def wiener(wiener_model_path) -> Path:
+    """The session's Wiener model file (``tests/conftest.py``)."""
+    return wiener_model_path
 
 
 def _log(path: Path, n: int = 3000, t0: float = 0.0, step: float = 0.01, seed: int = 5, **columns) -> Path:
@@ -193,7 +187,7 @@ def test_kalman_saves_and_loads(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------------- logs
-def test_epoch_timestamps_are_written_losslessly(wiener, tmp_path):
+def test_epoch_timestamps_are_written_losslessly(wiener, tmp_path, cli):
     log = _log(tmp_path / "epoch.csv", t0=1.7e9)
     out = tmp_path / "o.csv"
     assert cli("estimate", str(log), "--out", str(out), "--model", str(wiener)).returncode == 0
@@ -275,7 +269,7 @@ def test_a_large_log_costs_a_few_times_its_size(tmp_path):
         ("--plot", "p.gif", "unknown file type '.gif'"),
     ],
 )
-def test_bad_output_paths_are_refused_before_any_work(wiener, tmp_path, flag, value, message):
+def test_bad_output_paths_are_refused_before_any_work(wiener, tmp_path, flag, value, message, cli):
     if os.geteuid() == 0 and value.startswith("RO"):
         pytest.skip("root writes into read-only folders")
     log = _log(tmp_path / "log.csv", n=2000)
@@ -310,7 +304,7 @@ def test_a_full_disk_while_writing_leaves_no_output(wiener, tmp_path, capsys, mo
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]  # no CSV, no JSON, no temporary file
 
 
-def test_plot_honours_its_extension(wiener, tmp_path):
+def test_plot_honours_its_extension(wiener, tmp_path, cli):
     pytest.importorskip("matplotlib")
     log = _log(tmp_path / "log.csv", n=2000)
     for name, magic in (("f.pdf", b"%PDF"), ("f.svg", b"<?xml"), ("f.png", b"\x89PNG")):
@@ -319,7 +313,7 @@ def test_plot_honours_its_extension(wiener, tmp_path):
         assert (tmp_path / name).read_bytes().startswith(magic)
 
 
-def test_a_band_beyond_nyquist_is_refused(wiener, tmp_path):
+def test_a_band_beyond_nyquist_is_refused(wiener, tmp_path, cli):
     log = _log(tmp_path / "log.csv", n=2000)
     args = [
         "estimate",
@@ -335,7 +329,7 @@ def test_a_band_beyond_nyquist_is_refused(wiener, tmp_path):
     refused(cli(*args), "HI is above the profile's Nyquist frequency")
 
 
-def test_speeds_outside_the_training_range_get_a_note(tmp_path):
+def test_speeds_outside_the_training_range_get_a_note(tmp_path, cli):
     log = _log(tmp_path / "fast.csv", n=3000, speed=np.full(3000, 130 / 3.6))
     out = cli("estimate", str(log), "--out", str(tmp_path / "o.csv"))
     assert out.returncode == 0, out.stderr
@@ -359,6 +353,6 @@ def test_speeds_outside_the_training_range_get_a_note(tmp_path):
         ),
     ],
 )
-def test_bad_options_name_the_flag(tmp_path, args, message):
+def test_bad_options_name_the_flag(tmp_path, args, message, cli):
     args = tuple(str(tmp_path / a) if a.endswith(".pt") else a for a in args)
     refused(cli(*args), message)
