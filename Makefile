@@ -1,10 +1,14 @@
 # Two entry points for newcomers: `make demo` and `make test` (see README).
+# Tests: `make test` is lint + the default tier (every test not marked `slow`, a few minutes); `make test-slow` is
+# the slow tier alone (end-to-end quick tables, notebooks, solve_ivp references, subprocess smoke tests);
+# `make test-all` is lint + both tiers in one run. CI (.ci/run) runs `make test` then `make test-slow`. pytest's
+# exit code 5 (no tests collected) is a failure like any other non-zero code: make stops on it.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint format bench clean
+.PHONY: install demo test test-slow test-all lint format bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,9 +23,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/road-env reproduce
 
-test: $(STAMP)
-	$(BIN)/ruff check .
-	$(BIN)/ruff format --check .
+test: lint
+	$(BIN)/python -m pytest -m "not slow"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -m slow
+
+test-all: lint
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)

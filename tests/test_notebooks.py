@@ -1,8 +1,10 @@
-"""The notebooks in ``notebooks/``: committed without outputs (nbstripout-style), and each runs top to bottom in
-quick mode (``ROAD_ENV_QUICK=1``) on the ``python3`` kernel (ipykernel), a time limit per cell."""
+"""The notebooks in ``notebooks/``: committed without outputs (nbstripout-style), every code cell valid Python and
+every import in them resolvable (default tier), and each runs top to bottom in quick mode (``ROAD_ENV_QUICK=1``)
+on the ``python3`` kernel (ipykernel), a time limit per cell (slow tier: 15–25 s a notebook)."""
 
 from __future__ import annotations
 
+import ast
 import os
 import sys
 from pathlib import Path
@@ -38,6 +40,33 @@ def test_committed_without_outputs(path):
     assert "widgets" not in nb.metadata
 
 
+def _code_cells(path: Path) -> list[tuple[int, str]]:
+    """(index, source) of each code cell, IPython magics and shell lines (``%``, ``!``) blanked out."""
+    nb = nbformat.read(path, as_version=4)
+    cells = []
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type == "code":
+            lines = [
+                "" if line.lstrip().startswith(("%", "!")) else line for line in cell.source.splitlines()
+            ]
+            cells.append((i, "\n".join(lines)))
+    return cells
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_cells_compile_and_their_imports_resolve(path):
+    """The cheap part of running a notebook: each cell parses, and each ``import`` / ``from … import`` in it
+    finds its module and names (what a rename in the packages breaks first)."""
+    imports = []
+    for i, source in _code_cells(path):
+        tree = ast.parse(source, filename=f"{path.name} cell {i}")
+        imports += [node for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom))]
+    assert imports, f"{path.name} imports nothing"
+    namespace: dict = {}
+    exec(compile(ast.Module(body=imports, type_ignores=[]), f"{path.name} imports", "exec"), namespace)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs_in_quick_mode(path, tmp_path, monkeypatch):
     # The kernel inherits this environment: quick sizes, this interpreter first on PATH (the python3 kernel
