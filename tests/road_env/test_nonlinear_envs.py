@@ -111,14 +111,14 @@ def test_passive_env_equals_batch_simulation(env_cls, model):
 
 
 @pytest.mark.parametrize(
-    ("a", "c_cmd", "tol"),
+    ("a", "c_cmd", "tol", "rtol"),
     [
-        (-1.0, 500.0, 0.015),
-        pytest.param(0.2, 3800.0, 0.005, marks=pytest.mark.slow),
-        pytest.param(1.0, 6000.0, 0.005, marks=pytest.mark.slow),
+        (-1.0, 500.0, 0.015, 1e-6),  # the reference to 1e-4 of peak (FAST_RTOL in test_nonlinear_integration)
+        pytest.param(0.2, 3800.0, 0.005, 1e-8, marks=pytest.mark.slow),
+        pytest.param(1.0, 6000.0, 0.005, 1e-8, marks=pytest.mark.slow),
     ],
 )
-def test_semi_active_command_scales_the_measured_curve(a, c_cmd, tol):
+def test_semi_active_command_scales_the_measured_curve(a, c_cmd, tol, rtol):
     """A constant command a is the nonlinear car whose damper curve is scaled to the commanded rate c_cmd
     (−1 → 500, +1 → 6000 N·s/m per damper, linear between): against solve_ivp on that car the largest error
     is 1.1 % of a state's peak at the softest command (the residual damping against the passive linear core
@@ -133,7 +133,7 @@ def test_semi_active_command_scales_the_measured_curve(a, c_cmd, tol):
     for _ in range(env.plant.n_steps):
         X.append(env.step(np.full(4, a, np.float32))[4]["state"])
     scaled = NonlinearFullCarParams(linear=FullCarParams(c_susp=(c_cmd,) * 4))
-    Xr = Reference("full", scaled).run(env.episode.q, env.plant.dt, X[0])
+    Xr = Reference("full", scaled).run(env.episode.q, env.plant.dt, X[0], rtol=rtol)
     err = np.abs(np.array(X) - Xr).max(axis=0) / np.abs(Xr).max(axis=0)
     print(f"semi-active a = {a}: largest error {err.max():.4f} of peak")
     assert err.max() < tol, np.round(err, 4)

@@ -157,7 +157,8 @@ class Reference:
     def run(self, q: np.ndarray, dt: float, x0: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
         """States at every sample for the road ``q`` (T+1, n_c), linear between samples, integrated interval by
         interval (the road's kinks at the samples are interval ends). At rtol 1e-8 the reference's own error
-        is below 1e-5 of each state's peak (against rtol 1e-10), far below the 1 % tolerance checked."""
+        is below 1e-5 of each state's peak (against rtol 1e-10), far below the 1 % tolerance checked; at
+        ``FAST_RTOL`` (the default-tier cases, half the time) below 1e-4 (4e-5 on the class-E full car)."""
         X = np.empty((q.shape[0], x0.size))
         X[0] = x = x0
         for k in range(q.shape[0] - 1):
@@ -167,6 +168,10 @@ class Reference:
             X[k + 1] = x = sol.y[:, -1]
         return X
 
+
+#: Reference tolerance of the default-tier cases: the reference's error stays below 1e-4 of a state's peak (4e-5
+#: against rtol 1e-8 on the full car, class E, 100 km/h), 100× below the 1 % checked; the slow tier uses 1e-8.
+FAST_RTOL = 1e-6
 
 PARAMS = {
     "full": NonlinearFullCarParams,
@@ -196,22 +201,22 @@ def _errors(X: np.ndarray, Xr: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    ("model", "cls", "speed", "seconds", "seed"),
+    ("model", "cls", "speed", "seconds", "seed", "rtol"),
     [
-        ("full", "E", 100.0, 0.8, 7),  # lift-off, jounce bumper and rebound stop all within 0.8 s
-        ("quarter", "E", 100.0, 1.0, 2),
-        pytest.param("half", "E", 100.0, 1.0, 1, marks=pytest.mark.slow),
-        pytest.param("full", "E", 100.0, 3.0, 0, marks=pytest.mark.slow),
-        pytest.param("full", "D", 60.0, 3.0, 5, marks=pytest.mark.slow),
-        pytest.param("full", "C", 60.0, 3.0, 6, marks=pytest.mark.slow),
+        ("full", "E", 100.0, 0.8, 7, FAST_RTOL),  # lift-off, jounce bumper and rebound stop all within 0.8 s
+        ("quarter", "E", 100.0, 1.0, 2, FAST_RTOL),
+        pytest.param("half", "E", 100.0, 1.0, 1, 1e-8, marks=pytest.mark.slow),
+        pytest.param("full", "E", 100.0, 3.0, 0, 1e-8, marks=pytest.mark.slow),
+        pytest.param("full", "D", 60.0, 3.0, 5, 1e-8, marks=pytest.mark.slow),
+        pytest.param("full", "C", 60.0, 3.0, 6, 1e-8, marks=pytest.mark.slow),
     ],
 )
-def test_time_loop_matches_solve_ivp_within_one_percent_of_peak(model, cls, speed, seconds, seed):
+def test_time_loop_matches_solve_ivp_within_one_percent_of_peak(model, cls, speed, seconds, seed, rtol):
     p = PARAMS[model]()
     n = round(seconds / 0.01)
     q = _road(model, cls, speed, n, seed)
     X, counts = _scheme(model, p, q)
-    Xr = Reference(model, p).run(q, 0.01, X[0])
+    Xr = Reference(model, p).run(q, 0.01, X[0], rtol=rtol)
     err = _errors(X[: n + 1], Xr)
     assert err.max() <= 0.01, f"largest error {err.max():.4f} of peak (per state: {np.round(err, 4)})"
     if cls == "E":  # the record exercises what the test is about
@@ -223,7 +228,7 @@ def test_anti_roll_bars_and_motion_ratio_match_solve_ivp():
                                motion_ratio_rear=0.9)  # fmt: skip
     q = _road("full", "D", 80.0, 60, 4)
     X, _ = _scheme("full", p, q)
-    err = _errors(X, Reference("full", p).run(q, 0.01, X[0]))
+    err = _errors(X, Reference("full", p).run(q, 0.01, X[0], rtol=FAST_RTOL))
     assert err.max() <= 0.01, np.round(err, 4)
 
 
