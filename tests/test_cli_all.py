@@ -86,6 +86,28 @@ def test_reproduce_one_seed_without_figures(tmp_path, run_cli, monkeypatch):
     assert not (tmp_path / "out").exists()
 
 
+def test_bench_loads_every_benchmark():
+    """What ``bench`` runs, loaded but not run (its quick run is a slow-tier smoke test): every
+    ``benchmarks/bench_*.py`` imports and has the ``run(quick)`` the command calls."""
+    import inspect
+
+    from road_env import cli
+
+    names = sorted(p.stem for p in cli._benchmarks_dir().glob("bench_*.py"))
+    assert {"bench_env", "bench_sim", "bench_estimators"} <= set(names)
+    for name in names:
+        run = getattr(cli._load_bench_module(name), "run", None)
+        assert callable(run) and "quick" in inspect.signature(run).parameters, name
+
+
+def test_plugin_commands_refuse_bad_input_in_process(run_cli):
+    """The estimators' commands without a cheap happy path here (their runs are tested in tests/estimators)."""
+    assert_refused(
+        run_cli("measure-defaults", "--seed", "x"), "argument --seed: must be an integer >= 0, got 'x'"
+    )
+    assert_refused(run_cli("train-estimator", "--kind", "lstm", "--out", "m.pt"), "invalid choice: 'lstm'")
+
+
 # ------------------------------------------------------------------------------------------------ estimate
 @pytest.fixture
 def model_path(arx_model_path) -> Path:
