@@ -97,7 +97,7 @@ def param_type(name: str) -> Callable[[str], float]:
         try:
             v = _float(text)
         except argparse.ArgumentTypeError:
-            v = math.nan
+            _fail(f"{text!r} is not a number; must be in {interval}")
         if not interval.contains(v):
             _fail(f"must be in {interval}, got {text!r}")
         return v
