@@ -58,22 +58,7 @@ def test_evaluate_quick(tmp_path):
     out = tmp_path / "rows.json"
     assert main(["evaluate", "--quick", "--json", str(out), "--out", str(tmp_path / "fig")]) == 0
     rows = json.loads(out.read_text())
-    keys = {
-        "protocol",
-        "method",
-        "car",
-        "R_band_std",
-        "sensors",
-        "lag_s",
-        "road_class",
-        "speed_kmh",
-        "noise",
-        "R_band",
-        "R_full",
-        "nrmse_band",
-        "R_bound_band",
-    }
-    assert all(keys <= set(r) for r in rows)
+    assert all(set(r) >= KEYS for r in rows)
     methods = {r["method"] for r in rows}
     assert {"wiener", "causal_bound", "kalman", "narx", "kalman_rts"} <= methods
     assert {r["protocol"] for r in rows} >= {"P2", "P3"}
