@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from estimators.app.logs import read_header
+from estimators.app.timestamps import repair_times
 
 __all__ = ["CSV_COLUMNS", "RawImuLog", "read_phone_log", "read_phyphox", "read_raw_csv"]
 
@@ -108,16 +109,6 @@ def _table(path: Path) -> tuple[list[str], np.ndarray, list[str]]:
     return names, data, notes
 
 
-def _strictly_increasing(path: Path, t: np.ndarray, what: str) -> None:
-    bad = np.flatnonzero(~(np.diff(t) > 0.0))
-    if bad.size:
-        k = int(bad[0]) + 1
-        raise ValueError(
-            f"{path}: {what} time does not increase at data row {k + 1} ({t[k]:.6g} s after {t[k - 1]:.6g} s); "
-            "sort by time and drop duplicate rows"
-        )
-
-
 def _vector_file(path: Path, unit_words: tuple[str, ...], what: str) -> tuple[np.ndarray, np.ndarray, list]:
     names, data, notes = _table(path)
     if data.shape[1] < 4:
@@ -137,8 +128,8 @@ def _vector_file(path: Path, unit_words: tuple[str, ...], what: str) -> tuple[np
     t, xyz = data[ok, 0], data[ok, 1:4] * scale
     if t.size < 2:
         raise ValueError(f"{path}: fewer than 2 complete {what} rows")
-    _strictly_increasing(path, t, what)
-    return t, xyz, notes
+    t, xyz, fixed = repair_times(t, xyz, source=path.name, what=what)
+    return t, xyz, notes + fixed
 
 
 def _column(names: list[str], prefix: str) -> int | None:
@@ -157,7 +148,8 @@ def read_phyphox(folder: str | os.PathLike[str]) -> RawImuLog:
     FileNotFoundError
         If ``folder`` is not a directory.
     ValueError
-        One line naming the problem: no accelerometer or gyroscope file, wrong units, time not increasing, a
+        One line naming the problem: no accelerometer or gyroscope file, wrong units, time that jumps back
+        (:func:`~estimators.app.timestamps.repair_times` repairs the small slips), a
         Location file without latitude/longitude/velocity columns.
     """
     folder = Path(folder)
@@ -185,9 +177,8 @@ def read_phyphox(folder: str | os.PathLike[str]) -> RawImuLog:
         if cols["time"] is None:
             raise ValueError(f"{loc}: no 'Time (s)' column; the header is {names}")
         ok = np.isfinite(data[:, cols["time"]])
-        data = data[ok]
-        gps_t = data[:, cols["time"]]
-        _strictly_increasing(loc, gps_t, "GPS")
+        gps_t, data, fixed = repair_times(data[ok, cols["time"]], data[ok], source=loc.name, what="GPS")
+        notes += fixed
         if cols["velocity"] is not None:
             speed = data[:, cols["velocity"]].copy()
             speed[~(speed >= 0.0)] = np.nan  # phyphox writes -1 for "unknown"
@@ -236,10 +227,10 @@ def read_raw_csv(path: str | os.PathLike[str]) -> RawImuLog:
     if not ok.all():
         notes.append(f"{int((~ok).sum())} row(s) with empty IMU cells dropped")
     t = col["time"]
-    t_imu = t[ok]
-    if t_imu.size < 2:
+    if int(ok.sum()) < 2:
         raise ValueError(f"{path}: fewer than 2 complete IMU rows")
-    _strictly_increasing(path, t_imu, "IMU")
+    t_imu, imu_rows, fixed = repair_times(t[ok], imu[ok, 1:7], source=path.name, what="IMU")
+    notes += fixed
     gps_cols = {k: col[k] for k in CSV_COLUMNS["optional"] if k in col}
     if ("lat" in gps_cols) != ("lon" in gps_cols):
         raise ValueError(
@@ -247,15 +238,20 @@ def read_raw_csv(path: str | os.PathLike[str]) -> RawImuLog:
         )
     gps_t, fixes = _fixes(t, gps_cols, notes) if gps_cols else (np.empty(0), {})
     if gps_t.size:
-        _strictly_increasing(path, gps_t, "GPS")
+        keys = list(fixes)
+        gps_t, stacked, fixed = repair_times(
+            gps_t, np.column_stack([fixes[k] for k in keys]), source=path.name, what="GPS"
+        )
+        fixes = {k: stacked[:, i] for i, k in enumerate(keys)}
+        notes += fixed
     speed = fixes.get("speed")
     return RawImuLog(
         str(path),
         "csv",
         t_imu,
-        imu[ok, 1:4],
+        imu_rows[:, :3],
         t_imu,
-        imu[ok, 4:7],
+        imu_rows[:, 3:],
         gps_t,
         None if speed is None else np.where(speed >= 0.0, speed, np.nan),
         fixes.get("lat"),
