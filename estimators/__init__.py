@@ -32,7 +32,9 @@ if TYPE_CHECKING:
     from .models.bp import BPEstimator
     from .models.kalman import KalmanRoadEstimator
     from .models.narx import NARXEstimator
+    from .models.neural_residual import NeuralResidualEstimator
     from .models.wiener import WienerEstimator
+    from .models.wiener_bank import WienerBankEstimator
     from .streaming import (
         RoadEstimateObservation,
         RoadEstimateVectorObservation,
@@ -47,7 +49,9 @@ _LAZY = {
     "BPEstimator": ".models.bp",
     "KalmanRoadEstimator": ".models.kalman",
     "NARXEstimator": ".models.narx",
+    "NeuralResidualEstimator": ".models.neural_residual",
     "WienerEstimator": ".models.wiener",
+    "WienerBankEstimator": ".models.wiener_bank",
     "NotFittedError": ".models.base",
     "RoadEstimator": ".models.base",
     "load_estimator": ".models",
@@ -72,12 +76,14 @@ __all__ = [
     "KalmanRoadEstimator",
     "LMResult",
     "NARXEstimator",
+    "NeuralResidualEstimator",
     "NotFittedError",
     "RoadEstimateObservation",
     "RoadEstimateVectorObservation",
     "RoadEstimator",
     "TrueRoadObservation",
     "TrueRoadVectorObservation",
+    "WienerBankEstimator",
     "WienerEstimator",
     "adam",
     "default_entries",

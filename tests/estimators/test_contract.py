@@ -48,6 +48,15 @@ def test_every_registered_kind_is_covered():
         assert issubclass(estimator_class(kind), RoadEstimator)
 
 
+def test_every_kind_is_importable_from_the_package():
+    import estimators
+
+    for kind in KINDS:
+        cls = estimator_class(kind)
+        assert getattr(estimators, cls.__name__) is cls, kind
+        assert cls.__name__ in estimators.__all__, kind
+
+
 @pytest.fixture(scope="module")
 def records():
     sim = simulate(
