@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,28 +30,78 @@ from numpy.typing import NDArray
 from .iso8608 import check_positive, check_rng, coherence
 from .psd import estimate_psd
 
-__all__ = ["coherent_right_track", "read_profile_columns"]
+__all__ = ["LENGTH_UNITS", "coherent_right_track", "read_profile_columns"]
 
 #: Largest accepted deviation of a file's distance steps from uniform, relative to the mean step.
 SPACING_TOLERANCE = 1e-6
+
+
+#: Length units a profile file's header may name for a column, in metres per unit.
+LENGTH_UNITS: dict[str, float] = {
+    "m": 1.0,
+    "meter": 1.0,
+    "meters": 1.0,
+    "metre": 1.0,
+    "metres": 1.0,
+    "mm": 1e-3,
+    "millimeter": 1e-3,
+    "millimeters": 1e-3,
+    "millimetre": 1e-3,
+    "millimetres": 1e-3,
+    "cm": 1e-2,
+    "km": 1e3,
+}
+
+
+def _header_scales(line: str) -> tuple[float, float]:
+    """Metres per unit of the (distance, elevation) columns named in a header line (1 where none is named)."""
+    text = line.split("#", 1)[0].strip()
+    for sep in (",", ";", "\t"):
+        if sep in text:
+            labels = [f for f in text.split(sep) if f.strip()]
+            break
+    else:
+        labels = text.split()
+
+    def units(label: str) -> list[float]:
+        return [LENGTH_UNITS[w.lower()] for w in re.split(r"[^A-Za-z]+", label) if w.lower() in LENGTH_UNITS]
+
+    if len(labels) != 2:  # e.g. "x [m] z [mm]" split on spaces: the units in order, if there are two
+        found = units(text)
+        return (found[0], found[1]) if len(found) == 2 else (1.0, 1.0)
+    scales = [(units(label) or [1.0])[-1] for label in labels]
+    return scales[0], scales[1]
+
+
+def _decimals(field: str) -> int:
+    """Digits after the decimal point of a number as printed (0 for exponent forms)."""
+    if "e" in field.lower() or "." not in field:
+        return 0
+    return len(field.split(".", 1)[1])
 
 
 def read_profile_columns(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], float, float]:
     """Elevations [m], spacing [m] and start distance [m] of a two-column distance/elevation text or CSV file.
 
     Columns are separated by whitespace, commas or semicolons; lines starting with ``#`` and one header line of
-    non-numbers are skipped. Distances must increase uniformly (steps equal within 1e-6 relative).
+    non-numbers are skipped. Values are in metres unless the header names a unit of :data:`LENGTH_UNITS` for
+    the column (``elevation_mm``, ``Elevation (mm)``, ``distance [km]``), which is converted. Distances must
+    increase uniformly: each step equal to the mean within 1e-6 relative, or within the last printed decimal of
+    the distances (a 1/3 m grid printed as 0.333, 0.667, 1.000 is uniform).
 
     Raises
     ------
     ValueError
         For a missing or unreadable file, a wrong number of columns, non-numbers, fewer than 2 rows, or
-        non-uniform, non-increasing distances; the message names the file and the problem.
+        non-uniform, non-increasing distances; the message names the file, the line and the problem.
     """
     name = os.fspath(path)
     if not os.path.isfile(name):
         raise ValueError(f"road profile file {name!r} does not exist")
     rows: list[list[float]] = []
+    lines: list[int] = []
+    scale = (1.0, 1.0)
+    decimals = 0
     with open(name, encoding="utf-8", errors="replace") as fh:
         for number, line in enumerate(fh, 1):
             text = line.split("#", 1)[0].replace(",", " ").replace(";", " ").strip()
@@ -61,6 +112,7 @@ def read_profile_columns(path: str | os.PathLike[str]) -> tuple[NDArray[np.float
                 values = [float(f) for f in fields]
             except ValueError:
                 if not rows and number <= 2:
+                    scale = _header_scales(line)
                     continue  # a header line
                 raise ValueError(
                     f"{name}:{number}: expected two numbers (distance, elevation), got {line!r}"
@@ -69,19 +121,24 @@ def read_profile_columns(path: str | os.PathLike[str]) -> tuple[NDArray[np.float
                 raise ValueError(
                     f"{name}:{number}: expected two columns (distance [m], elevation [m]), got {len(values)}"
                 )
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError(f"{name}:{number}: not a finite number (NaN or inf) in {line.strip()!r}")
             rows.append(values)
+            lines.append(number)
+            decimals = max(decimals, _decimals(fields[0]))
     if len(rows) < 2:
         raise ValueError(f"road profile file {name!r} needs at least 2 rows of distance, elevation")
-    data = np.array(rows)
-    if not np.isfinite(data).all():
-        raise ValueError(f"road profile file {name!r} contains NaN or inf")
+    data = np.array(rows) * np.array(scale)
     step = np.diff(data[:, 0])
     dx = float(step.mean())
-    if not (dx > 0 and np.all(np.abs(step - dx) <= SPACING_TOLERANCE * dx)):
-        bad = int(np.argmax(np.abs(step - dx)))
+    printed = 10.0**-decimals * scale[0] if decimals else 0.0  # the last printed decimal of a distance [m]
+    tolerance = max(SPACING_TOLERANCE * abs(dx), 1.01 * printed)
+    if not (dx > 0 and np.all(np.abs(step - dx) <= tolerance)):
+        bad = int(np.flatnonzero(~(np.abs(step - dx) <= tolerance))[0]) if dx > 0 else int(np.argmin(step))
         raise ValueError(
-            f"road profile file {name!r}: distances must increase in equal steps; step {bad} is "
-            f"{step[bad]!r} m against a mean of {dx!r} m (resample the profile to a uniform grid)"
+            f"{name}:{lines[bad + 1]}: distances must increase in equal steps; the distance {data[bad + 1, 0]:.6g} m "
+            f"follows {data[bad, 0]:.6g} m (a step of {step[bad]:.6g} m against a mean of {dx:.6g} m); "
+            "resample the profile to a uniform grid"
         )
     return data[:, 1].copy(), dx, float(data[0, 0])
 

@@ -46,6 +46,56 @@ def test_bad_profile_files_are_rejected(tmp_path, text, match):
         RoadProfile.from_file(path)
 
 
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        (
+            "0 1\n1 2\n3 4\n",
+            r"bad\.txt:2: .*the distance 1 m follows 0 m \(a step of 1 m against a mean of 1\.5 m\)",
+        ),
+        ("0 1\n1 nan\n", r"bad\.txt:2: not a finite number"),
+        ("# profile\nd e\n0 1\n-0.25 2\n", r"bad\.txt:4: .*the distance -0\.25 m follows 0 m"),
+    ],
+)
+def test_profile_errors_name_the_line_and_plain_numbers(tmp_path, text, match):
+    path = tmp_path / "bad.txt"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match) as exc:
+        RoadProfile.from_file(path)
+    assert "np.float64" not in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("header", "factor"),
+    [
+        ("distance_m,elevation_mm", 1e-3),
+        ("Distance (m);Elevation (mm)", 1e-3),
+        ("x [m] z [cm]", 1e-2),
+        ("", 1.0),
+    ],
+)
+def test_a_unit_named_in_the_header_is_converted(tmp_path, header, factor):
+    raw = np.loadtxt(PROFILE)[:200]
+    sep = ";" if ";" in header else ("," if "," in header else " ")
+    path = tmp_path / "p.csv"
+    path.write_text(header + "\n" + "\n".join(f"{d:.4f}{sep}{e * 1000:.4f}" for d, e in raw) + "\n")
+    p = RoadProfile.from_file(path)
+    np.testing.assert_allclose(p.elevation[0], raw[:, 1] * 1000 * factor, rtol=1e-12)
+    assert p.dx == pytest.approx(0.25)
+
+
+def test_distances_printed_to_a_few_decimals_are_uniform_when_rounding_explains_the_steps(tmp_path):
+    d = np.arange(300) / 3.0  # a 1/3 m grid printed to 3 decimals: steps 0.333 / 0.334
+    path = tmp_path / "third.txt"
+    path.write_text("\n".join(f"{x:.3f} {0.001 * np.sin(x):.6f}" for x in d) + "\n")
+    p = RoadProfile.from_file(path)
+    assert p.dx == pytest.approx(1 / 3, rel=1e-4)
+    d[150] += 0.01  # a real misplaced sample, 10 printed units off
+    path.write_text("\n".join(f"{x:.3f} 0.0" for x in d) + "\n")
+    with pytest.raises(ValueError, match=r"third\.txt:151: distances must increase in equal steps"):
+        RoadProfile.from_file(path)
+
+
 def test_missing_file_header_comments_and_csv(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         RoadProfile.from_file(tmp_path / "none.txt")
