@@ -295,6 +295,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 raise ValueError(
                     f"seed must be None, an int or {n} seeds (one per sub-environment), got {seed!r}"
                 )
+            seeds = [as_seed(s) for s in seeds]  # NumPy integers as the single env takes them
         opts = dict(options) if options is not None else None
         mask = np.ones(n, dtype=bool)
         if opts is not None and "reset_mask" in opts:

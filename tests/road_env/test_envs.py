@@ -382,6 +382,12 @@ def test_vector_reset_mask_int_seed_and_errors():
         vec.step(np.zeros(2, np.int64))
     with pytest.raises(ValueError, match="3 seeds"):
         vec.reset(seed=[1, 2])
+    # a list of NumPy integers, as the single env takes them; a bad one is named
+    np.testing.assert_array_equal(
+        vec.reset(seed=[np.int64(4), np.int64(5), np.int64(6)])[0], vec.reset(seed=[4, 5, 6])[0]
+    )
+    with pytest.raises(ValueError, match="integer >= 0, got -2"):
+        vec.reset(seed=[1, -2, 3])
     semi = gym.make_vec("road_env/FullCar-v0", num_envs=2, control="semi_active")
     semi.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(2, 4\)"):
