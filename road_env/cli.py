@@ -236,6 +236,9 @@ def _run_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Environment variable that makes ``road-env`` re-raise an internal error with its traceback.
+DEBUG_VARIABLE = "ROAD_ENV_DEBUG"
+
 CORE_COMMANDS = (
     Command(
         "simulate",
@@ -287,12 +290,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except (ValueError, TypeError, OSError) as exc:  # bad input, unreadable or unwritable files, full disk
+    except (ValueError, OSError) as exc:  # bad input (InputTypeError included), unreadable files, full disk
         print(f"road-env {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"road-env {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a defect, not bad input: say so in one line (the traceback on request)
+        if os.environ.get(DEBUG_VARIABLE):
+            raise
+        print(
+            f"road-env {args.command}: internal error ({type(exc).__name__}: {_one_line(exc)}); this is a bug "
+            f"in road-env, please report it with the command; {DEBUG_VARIABLE}=1 shows the traceback",
+            file=sys.stderr,
+        )
+        return 1
 
 
 def _one_line(exc: BaseException) -> str:

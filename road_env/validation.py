@@ -22,6 +22,12 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 
+class InputTypeError(TypeError, ValueError):
+    """An argument of the wrong type: a ``TypeError`` for Python callers, and bad input (like every
+    ``ValueError`` of these checks) for the ``road-env`` command, which reports it in one line. Any other
+    ``TypeError`` is a defect, reported by the command as an internal error."""
+
+
 def real_number(name: str, value: Any, unit: str) -> float:
     """``value`` as a float; bools and non-numbers raise ``ValueError`` naming ``name`` and ``unit``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.integer, np.floating)):

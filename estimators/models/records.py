@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 from sklearn.exceptions import DataConversionWarning
 
+from road_env.validation import InputTypeError
+
 __all__ = [
     "as_input_records",
     "as_target_records",
@@ -40,14 +42,16 @@ def _as_array(x: Any, name: str) -> np.ndarray:
     if hasattr(x, "detach"):  # a torch tensor
         x = x.detach().cpu().numpy()
     if hasattr(x, "tocsr") or hasattr(x, "sparse"):
-        raise TypeError(f"{name}: sparse input is not supported; pass a dense array (e.g. {name}.toarray())")
+        raise InputTypeError(
+            f"{name}: sparse input is not supported; pass a dense array (e.g. {name}.toarray())"
+        )
     arr = np.asarray(x)
     if arr.dtype.kind == "c":
         raise ValueError(f"Complex data not supported in {name}; signals must be real")
     try:
         return arr.astype(np.float64, copy=False)
     except TypeError as exc:
-        raise TypeError(f"{name} must be a numeric array: {exc}") from None
+        raise InputTypeError(f"{name} must be a numeric array: {exc}") from None
     except ValueError as exc:
         raise ValueError(f"{name} must be a numeric array: {exc}") from None
 

@@ -14,6 +14,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from road_env.validation import InputTypeError
+
 from .protocol import estimator_sensors
 
 __all__ = [
@@ -158,7 +160,7 @@ def env_settings(env: Any) -> EnvSettings:
     base = env.unwrapped
     cfg = getattr(base, "config", None)
     if cfg is None:
-        raise TypeError(f"{type(base).__name__} is not a road_env environment (no .config)")
+        raise InputTypeError(f"{type(base).__name__} is not a road_env environment (no .config)")
     model = getattr(getattr(base, "plant", None), "model", None)
     wheelbase = getattr(model, "wheelbase", None) or None
     lo, hi = cfg.speed_range

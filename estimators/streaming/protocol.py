@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from road_env.validation import lag_steps
+from road_env.validation import InputTypeError, lag_steps
 
 __all__ = [
     "EstimatorStepper",
@@ -120,7 +120,7 @@ def stepper(est: Any, n_envs: int = 1, n_sensors: int | None = None) -> Estimato
         return own(n_envs)
     name = type(est).__name__
     if not hasattr(est, "predict"):
-        raise TypeError(f"{name} has no predict(); cannot build a streaming estimator from it")
+        raise InputTypeError(f"{name} has no predict(); cannot build a streaming estimator from it")
     if n_sensors is None:
         sensors = estimator_sensors(est)
         if sensors is None:

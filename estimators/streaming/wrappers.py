@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import RecordConstructorArgs
 
-from road_env.validation import lag_steps
+from road_env.validation import InputTypeError, lag_steps
 
 from .features import (
     EnvSettings,
@@ -122,7 +122,7 @@ class _RoadObservationBase(gym.ObservationWrapper, RecordConstructorArgs):
     def _init_space(self) -> None:
         space = self.env.observation_space
         if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 1):
-            raise TypeError(f"the wrapped observation space must be a 1-D Box, got {space}")
+            raise InputTypeError(f"the wrapped observation space must be a 1-D Box, got {space}")
         self._n_obs = space.shape[0]
         self.observation_space = wrapped_space(space, self._features, env_settings(self.env))
 

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import k1
 
+from road_env.validation import InputTypeError
 from road_env.validation import positive as check_positive
 from road_env.validation import real_number as _real
 
@@ -233,7 +234,7 @@ def check_synthesis_args(
 def check_rng(rng: Any) -> np.random.Generator:
     """The ``np.random.Generator`` all randomness comes from; anything else raises ``TypeError``."""
     if not isinstance(rng, np.random.Generator):
-        raise TypeError(
+        raise InputTypeError(
             "rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)), "
             f"got {type(rng).__name__}"
         )

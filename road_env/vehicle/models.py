@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from road_env.validation import InputTypeError
 from road_env.vehicle.params import (
     FULL_CORNERS,
     HALF_CORNERS,
@@ -248,16 +249,18 @@ def build_model(
         raise ValueError(f"unknown model {name!r}; valid models: {MODEL_NAMES}")
     if name == "full":
         if params is not None and not isinstance(params, FullCarParams):
-            raise TypeError(f"model 'full' needs FullCarParams, got {type(params).__name__}")
+            raise InputTypeError(f"model 'full' needs FullCarParams, got {type(params).__name__}")
         return full_car(params)
     if isinstance(params, FullCarParams):
         params = params.half_car() if name == "half" else params.quarter_car()
     if name == "half":
         if params is not None and not isinstance(params, HalfCarParams):
-            raise TypeError(f"model 'half' needs HalfCarParams or FullCarParams, got {type(params).__name__}")
+            raise InputTypeError(
+                f"model 'half' needs HalfCarParams or FullCarParams, got {type(params).__name__}"
+            )
         return half_car(params)
     if params is not None and not isinstance(params, QuarterCarParams):
-        raise TypeError(
+        raise InputTypeError(
             f"model 'quarter' needs QuarterCarParams or FullCarParams, got {type(params).__name__}"
         )
     return quarter_car(params)

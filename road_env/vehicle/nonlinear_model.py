@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from road_env.validation import InputTypeError
 from road_env.vehicle.models import G, SecondOrderModel, build_model
 from road_env.vehicle.nonlinear_params import (
     DamperCurve,
@@ -265,7 +266,7 @@ def build_nonlinear_model(
         build_model(name, params)  # raises TypeError for a set of another model
         params = kinds[name].all_off(params)  # type: ignore[arg-type]
     if not isinstance(params, kinds[name]):
-        raise TypeError(f"model {name!r} needs {kinds[name].__name__}, got {type(params).__name__}")
+        raise InputTypeError(f"model {name!r} needs {kinds[name].__name__}, got {type(params).__name__}")
     lin = build_model(name, params.linear)
     nc = lin.n_corners
     if name == "full":

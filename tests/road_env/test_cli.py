@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from road_env.validation import InputTypeError
+
 
 def test_help_lists_every_subcommand(run_cli):
     out = run_cli("--help")
@@ -77,3 +79,44 @@ def test_simulate_the_nonlinear_car_and_a_measured_profile(run_cli):
     out = run_cli("simulate", "--road-profile", str(profile), "--duration-s", "3", "--n-records", "1")
     assert out.returncode == 0, out.stderr
     assert "profile" in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("error", "code", "words"),
+    [
+        (ValueError("speed_kmh must be in [1, 250] km/h, got 0"), 2, "error: speed_kmh must be in"),
+        (InputTypeError("model 'full' needs FullCarParams, got dict"), 2, "error: model 'full' needs"),
+        (TypeError("unsupported operand type(s)"), 1, "internal error (TypeError: unsupported operand"),
+        (KeyError("heave_acc"), 1, "internal error (KeyError: 'heave_acc')"),
+    ],
+)
+def test_bad_input_and_defects_are_told_apart(monkeypatch, capsys, error, code, words):
+    """Bad input (ValueError, InputTypeError) exits 2; any other exception is a defect: exit 1, one line that
+    says so, and the traceback only with ROAD_ENV_DEBUG=1."""
+    import road_env.cli as cli
+
+    def run(args):
+        raise error
+
+    monkeypatch.delenv(cli.DEBUG_VARIABLE, raising=False)
+    parser = cli.build_parser()
+    args = parser.parse_args(["simulate"])
+    monkeypatch.setattr(cli, "build_parser", lambda: _Fixed(parser, args, run))
+    assert cli.main(["simulate"]) == code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0] and "Traceback" not in err[0]
+    if code == 1:
+        monkeypatch.setenv(cli.DEBUG_VARIABLE, "1")
+        with pytest.raises(type(error)):
+            cli.main(["simulate"])
+
+
+class _Fixed:
+    """A parser whose parse_args returns ``args`` with ``_run`` replaced."""
+
+    def __init__(self, parser, args, run):
+        self.parser, self.args, self.run = parser, args, run
+
+    def parse_args(self, argv):
+        self.args._run = self.run
+        return self.args
