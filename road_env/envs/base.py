@@ -266,13 +266,13 @@ class RoadEnv(gym.Env[np.ndarray, Any]):
         return x, obs, reward, cost, events
 
     def _clipped_action(self, action: Any) -> np.ndarray:
-        """A semi-active or active action as float64 of shape (n_c,), clipped to [−1, 1] (NaN refused)."""
+        """A semi-active or active action as float64 of shape (n_c,), clipped to [−1, 1]; NaN and ±inf
+        refused (a finite out-of-range value acts as the bound)."""
         a = real_action(action)
         if a.shape != (self.plant.n_c,):
             self._bad_action_shape(action, a)
-        n2 = a @ a
-        if n2 != n2:
-            raise ValueError(f"action contains NaN: {action!r}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite (NaN and ±inf are refused), got {action!r}")
         return np.minimum(np.maximum(a, -1.0), 1.0)  # out-of-range actions act as the bound
 
     def __getstate__(self) -> dict[str, Any]:

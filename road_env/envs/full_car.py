@@ -36,7 +36,8 @@ class FullCarEnv(RoadEnv):
 
     The boxes are float32 and the mapping is linear.
 
-    Out-of-range actions are clipped (they act as the bound); a wrong shape or NaN raises ``ValueError``.
+    Finite out-of-range actions are clipped (they act as the bound); a wrong shape, NaN or ±inf raises
+    ``ValueError``.
     Passive mode uses ``Discrete(1)`` because every checker (Gymnasium's and Stable-Baselines3's) accepts it
     without warnings, unlike an empty or zero-width ``Box``.
 

@@ -25,7 +25,8 @@ class QuarterCarEnv(RoadEnv):
     | `"semi_active"` | `Box(-1, 1, (1,), float32)` | damping: −1 → 500, +1 → 6000 N·s/m, linear |
     | `"active"` | `Box(-1, 1, (1,), float32)` | actuator force: ±1 → ±3000 N (positive pushes the body up) |
 
-    Out-of-range actions are clipped; a wrong shape or NaN raises ``ValueError``. The control force acts on
+    Finite out-of-range actions are clipped (they act as the bound); a wrong shape, NaN or ±inf raises
+    ``ValueError``. The control force acts on
     the fixed passive core as for the full car (see :class:`road_env.envs.FullCarEnv`).
 
     ## Observation Space

@@ -399,8 +399,12 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                 f"{p.control} actions must have shape ({n}, {nc}) (one value in [-1, 1] per sub-environment "
                 f"and corner {p.model.corner_names}), got shape {a.shape}"
             )
-        if np.isnan(a).any():
-            raise ValueError("actions contain NaN")
+        if not np.isfinite(a).all():
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(
+                f"actions must be finite (NaN and ±inf are refused), got {float(a[tuple(bad)])} at "
+                f"sub-environment {bad[0]}, corner {p.model.corner_names[bad[1]]}"
+            )
         return np.clip(a, -1.0, 1.0)  # out-of-range actions act as the bound
 
     def _advance(self, q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:

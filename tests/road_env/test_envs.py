@@ -573,7 +573,17 @@ def test_bad_input_through_make_and_family():
         env.step(np.zeros(4, np.float32))
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.array([np.nan, 0.0], np.float32))
-    env.step(np.array([np.inf, -np.inf], np.float32))  # infinities are out of range: they act as the bounds
+    with pytest.raises(ValueError, match=r"action must be finite \(NaN and ±inf are refused\)"):
+        env.step(np.array([np.inf, 0.0], np.float32))
+    _, _, _, _, info = env.step(np.array([1e300, -5.0]))  # finite but out of range: they act as the bounds
+    ref = HalfCarEnv(control="semi_active")
+    ref.reset(seed=0)
+    # the refused steps did not advance the env: its first step equals a fresh env's step at the bounds
+    np.testing.assert_array_equal(info["state"], ref.step(np.array([1.0, -1.0]))[4]["state"])
+    vec = gym.make_vec("road_env/HalfCar-v0", num_envs=2, control="semi_active")
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=r"must be finite .* got -inf at sub-environment 1, corner R"):
+        vec.step(np.array([[0.0, 0.0], [0.0, -np.inf]]))
 
 
 def test_vehicle_parameters_are_used():
