@@ -93,11 +93,16 @@ class Interval:
 
 #: The valid range of each environment / simulation parameter, in its user-facing unit (the one place that states
 #: it; :class:`~road_env.envs.config.EnvConfig`, :func:`~road_env.simulate.simulate` and the CLI read it).
+#: Largest sensor noise [fraction of each channel's RMS].
+MAX_SENSOR_NOISE: float = 1.0
+
 PARAMETER_CONSTRAINTS: dict[str, Interval] = {
     "speed_kmh": Interval(*SPEED_RANGE_KMH, "km/h"),
     "dt": Interval(*DT_RANGE_S, "s"),
     "duration_s": Interval(0.0, MAX_DURATION_S, "s", low_open=True),
-    "sensor_noise": Interval(0.0, math.inf, "fraction of channel RMS"),
+    # noise std per channel as a fraction of the channel's RMS: 1 is a signal-to-noise ratio of 0 dB, beyond it
+    # the observation is mostly noise (and far beyond, clipped at the observation bounds)
+    "sensor_noise": Interval(0.0, MAX_SENSOR_NOISE, "fraction of channel RMS"),
     "actuator_lag_s": Interval(0.0, 1.0, "s"),
 }
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -109,3 +110,11 @@ def test_km_h_converts_once_at_the_config_and_the_reset_options():
     env = gym.make("road_env/FullCar-v0", duration_s=1.0, speed_kmh=(30.0, 90.0))
     _, info = env.reset(seed=1, options={"speed_kmh": 36.0})
     assert info["speed"] == 10.0
+
+
+@pytest.mark.parametrize("noise", [1.5, 1e6, math.inf])
+def test_sensor_noise_beyond_a_0_db_signal_to_noise_ratio_is_refused(noise):
+    """The observations would be mostly noise, and beyond ~500× the RMS they clip at the observation bounds."""
+    with pytest.raises(ValueError, match=r"sensor_noise must be in \[0, 1\] fraction of channel RMS"):
+        EnvConfig(sensor_noise=noise)
+    EnvConfig(sensor_noise=1.0)
