@@ -190,7 +190,7 @@ class EnvConfig:
     dt: time step [s] in [1e-4, 0.1]. duration_s: episode length [s] in (0, 3600]; an episode has
         round(duration_s/dt) steps.
     sensors: observed channels in order (``None`` → the model's :data:`DEFAULT_SENSORS`).
-    sensor_noise: white Gaussian noise std as a fraction (>= 0) of each clean channel's stationary RMS.
+    sensor_noise: white Gaussian noise std as a fraction in [0, 1] of each clean channel's stationary RMS.
     control: one of :data:`CONTROL_MODES`.
     vehicle: parameter set (``None`` → the paper's car); half/quarter also accept a :class:`FullCarParams`.
         A nonlinear parameter set, or ``"nonlinear"`` for the model's default one, selects the nonlinear car

@@ -119,7 +119,7 @@ class FullCarEnv(RoadEnv):
     * ``speed_kmh``: speed [km/h] in [1, 250], or a ``(low, high)`` range drawn uniformly per episode.
     * ``dt``: step [s] in [1e-4, 0.1]; ``duration_s``: episode length [s] in (0, 3600].
     * ``sensors``: observed channels (see Observation Space).
-    * ``sensor_noise``: noise std as a fraction of each channel's RMS (>= 0).
+    * ``sensor_noise``: noise std as a fraction of each channel's RMS in [0, 1].
 
     The ranges are :data:`road_env.validation.PARAMETER_CONSTRAINTS`, the ones ``road-env simulate`` accepts.
     * ``control``: ``"passive"``, ``"semi_active"`` or ``"active"``.
