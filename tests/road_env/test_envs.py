@@ -548,7 +548,7 @@ def test_render_modes_and_vector_frames():
     ({"speed_kmh": (40, 60, 80)}, r"must be \(low, high\)"),
     ({"speed_kmh": 400}, r"in \[1, 250\] km/h"),
     ({"speed_kmh": "fast"}, "must be a speed or a"),
-    ({"sensor_noise": -0.1}, r"sensor_noise must be in \[0, inf\) fraction of channel RMS, got -0.1"),
+    ({"sensor_noise": -0.1}, r"sensor_noise must be in \[0, 1\] fraction of channel RMS, got -0.1"),
     ({"vehicle": HalfCarParams()}, "vehicle for the full car must be FullCarParams"),
     ({"vehicle": {"mass": 1}}, r"unknown FullCarParams key\(s\) \['mass'\]"),
     ({"reward_weights": {"ride": 1.0}}, r"unknown reward term\(s\) \['ride'\].*valid terms: \['heave_acc'"),

@@ -95,7 +95,7 @@ def test_sensor_noise_is_the_stated_fraction_of_channel_rms():
         ({"road_class": "Z"}, r"'Z'.*A.*H"),
         ({"model": "bus"}, r"unknown model 'bus'; valid models"),
         ({"channels": ("heave_acc", "yaw")}, r"unknown sensor channel\(s\) \['yaw'\]"),
-        ({"sensor_noise": -0.1}, r"sensor_noise must be in \[0, inf\) fraction of channel RMS"),
+        ({"sensor_noise": -0.1}, r"sensor_noise must be in \[0, 1\] fraction of channel RMS"),
         ({"n_records": 0}, r"n_records must be an integer >= 1"),
         (
             {"n_records": 2, "speed_kmh": (50, 60, 70)},
