@@ -99,12 +99,7 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.num_envs = n = int(num_envs)
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
-        self.single_observation_space = p.observation_space
-        self.observation_space = batch_space(p.observation_space, n)
-        self.single_action_space = p.action_space
-        self.action_space = batch_space(p.action_space, n)
-        self._closed = False
-        check_memory(
+        check_memory(  # before the batched spaces, which allocate per sub-environment
             f"{n} sub-environments of {p.n_steps + 1} steps",
             8.0
             * 2
@@ -113,6 +108,11 @@ class RoadVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             * (p.n_c + p.n_obs),  # the episodes' roads and offsets, and the next ones
             "use fewer sub-environments, a shorter duration_s or a larger dt",
         )
+        self.single_observation_space = p.observation_space
+        self.observation_space = batch_space(p.observation_space, n)
+        self.single_action_space = p.action_space
+        self.action_space = batch_space(p.action_space, n)
+        self._closed = False
         self.horizon = _horizon(max_episode_steps, p.n_steps)
         self._passive = p.control == "passive"
         self._semi = p.control == "semi_active"

@@ -67,6 +67,9 @@ def test_window_and_preview_spans_are_bounded():
 def test_a_vector_env_too_large_for_memory_is_refused():
     with pytest.raises(ValueError, match=r"sub-environments .* would need about"):
         gym.make_vec("road_env/FullCar-v0", num_envs=10_000, duration_s=3600.0, dt=0.001)
+    # refused before the batched spaces are allocated (they would raise numpy's MemoryError)
+    with pytest.raises(ValueError, match=r"1000000000000 sub-environments .* would need about"):
+        gym.make_vec("road_env/QuarterCar-v0", num_envs=10**12)
 
 
 @pytest.mark.parametrize("bad", [["0.5"] * 4, np.full(4, 0.5 + 1j), "0.5", [object()] * 4])
