@@ -80,6 +80,13 @@ class Engine:
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise ValueError(f"workers must be an integer >= 1, got {self.workers!r}")
+        cores = os.cpu_count() or 1
+        if self.address is None and self.workers > cores:
+            raise ValueError(
+                f"workers={self.workers} is more than this machine's {cores} CPU cores (local workers run one "
+                f"task per core: more only add memory and start-up time); use at most {cores}, or a Ray "
+                "cluster's address (--ray-address)"
+            )
         if self.address is not None:
             try:
                 ray_address(self.address)
