@@ -54,7 +54,9 @@ def test_bad_engine_settings_and_missing_ray(monkeypatch):
     with pytest.raises(ValueError, match="not a Ray address"):
         Engine(workers=1, address="not an address")
     monkeypatch.setattr("road_env.parallel.os.cpu_count", lambda: 2)
-    with pytest.raises(ValueError, match=r"workers=64 is more than this machine's 2 CPU cores.*--ray-address"):
+    with pytest.raises(
+        ValueError, match=r"workers=64 is more than this machine's 2 CPU cores.*--ray-address"
+    ):
         Engine(workers=64)
     Engine(workers=2)
     Engine(workers=64, address="127.0.0.1:1")  # a cluster's CPUs, not this machine's
